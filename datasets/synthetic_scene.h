@@ -1,0 +1,68 @@
+// Deterministic procedural scene (a room with walls, floor, ceiling and objects, solid
+// multi-scale textures) rendered by ray casting along a camera trajectory, with exact ground truth.
+//
+// On-disk layout written by WriteSyntheticScene (read back by LoadSynthetic):
+//   images/NNNNN.png      8-bit RGB renders
+//   depth/NNNNN.npy       float32 z-depth in scene units (metres), H x W, 0 = no surface
+//   cameras.json          {"intrinsics": {...}, "frames": [{"name", "image", "depth", "pose_c2w"}], "options": {...}}
+//   gt_mesh.ply           the scene surface as triangles (spheres tessellated finely)
+//   gt_points.ply         surface samples (with normals) visible from at least one camera
+#pragma once
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "datasets/ground_truth.h"
+
+namespace dage {
+
+enum class Trajectory { kOrbit, kForward, kHandheld };
+
+struct SyntheticOptions {
+  uint32_t seed = 7;
+  int num_frames = 12;
+  int width = 640;           // pixels
+  int height = 480;          // pixels
+  double focal = 525.0;      // pixels
+  Trajectory trajectory = Trajectory::kOrbit;
+  double orbit_radius = 2.4;       // metres, camera distance from the room centre
+  double orbit_arc_deg = 100.0;    // degrees of orbit covered by the sequence
+  double handheld_jitter = 0.03;   // metres of random camera shake (kHandheld)
+  int num_objects = 6;             // boxes and spheres on the floor
+  int supersampling = 2;           // rays per pixel side for the colour image
+  double surface_sample_spacing = 0.01;  // metres between GT surface samples
+  bool occluding_wall = false;     // adds a free-standing wall between cameras and objects (occlusion tests)
+};
+
+// A scene primitive in world coordinates (world: x right, y down, z forward; floor at y = +1.2).
+struct Primitive {
+  enum Kind { kBox, kSphere } kind = kBox;
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  Eigen::Vector3d half = Eigen::Vector3d::Ones();   // box half extents (or radius in x for spheres)
+  double yaw = 0.0;                                  // box rotation about y, radians
+  bool inside = false;                               // the room: rays hit the box from inside
+  int texture = 0;
+};
+
+struct SyntheticScene {
+  SyntheticOptions options;
+  std::vector<Primitive> primitives;
+  Intrinsics intrinsics;
+  std::vector<Pose> poses;
+  std::vector<cv::Mat> images;  // CV_8UC3 RGB
+  std::vector<cv::Mat> depth;   // CV_32F z-depth
+  TriangleMesh mesh;
+  PointCloud surface;
+  double Extent() const;        // diagonal of the room's bounding box, metres
+};
+
+SyntheticScene GenerateSyntheticScene(const SyntheticOptions& options);
+void WriteSyntheticScene(const SyntheticScene& scene, const std::string& dir);
+GroundTruth LoadSynthetic(const std::string& dir);
+Trajectory ParseTrajectory(const std::string& s);
+
+// Ray cast against the scene: distance along the (unit) ray, or +inf; normal at the hit.
+double CastRay(const std::vector<Primitive>& prims, const Eigen::Vector3d& origin, const Eigen::Vector3d& dir,
+               Eigen::Vector3d* normal, int* hit_index);
+
+}  // namespace dage

@@ -1,0 +1,78 @@
+#include "pipeline/commands.h"
+
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "pipeline/pipeline.h"
+#include "scene/error.h"
+#include "scene/json_utils.h"
+
+namespace dage {
+namespace fs = std::filesystem;
+
+void RunSynth(const std::string& out_dir, const SyntheticOptions& opt) {
+  const SyntheticScene sc = GenerateSyntheticScene(opt);
+  WriteSyntheticScene(sc, out_dir);
+}
+
+std::string SummariseWorkspace(const std::string& ws) {
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(4);
+  const std::string core = ws + "/core/report.json";
+  if (fs::exists(core)) {
+    const auto j = ReadJsonFile(core);
+    if (j.contains("registered")) {
+      s << "registered frames: " << j["registered"].get<int>();
+      if (j.contains("unregistered") && !j["unregistered"].empty()) s << " (left out: " << j["unregistered"].dump() << ")";
+      s << "\n";
+    }
+  }
+  const std::string ev = ws + "/eval/summary.json";
+  if (fs::exists(ev)) {
+    const auto j = ReadJsonFile(ev);
+    if (j.contains("poses")) {
+      const auto& p = j["poses"];
+      s << "poses: " << p.value("registered", 0) << "/" << p.value("total", 0) << " registered, ATE RMSE " << p.value("ate_rmse", 0.0)
+        << " (" << 100.0 * p.value("ate_rmse_rel_extent", 0.0) << " % of extent), mean rotation error " << p.value("rotation_error_mean_deg", 0.0) << " deg\n";
+    }
+    if (j.contains("cloud")) {
+      const auto& c = j["cloud"];
+      s << "cloud: accuracy " << c.value("accuracy_mean", 0.0) << ", completeness " << c.value("completeness_mean", 0.0) << ", F-score "
+        << c.value("fscore", 0.0) << " @ " << c.value("fscore_threshold", 0.0) << ", normal consistency " << c.value("normal_consistency", 0.0) << "\n";
+    }
+    if (j.contains("depth")) {
+      const auto& d = j["depth"];
+      s << "depth: AbsRel " << d.value("abs_rel", 0.0) << ", delta<1.25 " << d.value("delta", 0.0) << ", coverage " << d.value("coverage", 0.0) << "\n";
+    }
+  }
+  s << "outputs:\n";
+  for (const char* p : {"fuse/cloud.ply", "mesh/mesh.ply", "export/sparse/0", "export/dense", "export/model.ply", "eval/summary.json", "eval/report.html"})
+    if (fs::exists(ws + "/" + p)) s << "  " << ws << "/" << p << "\n";
+  return s.str();
+}
+
+int RunDemo(const std::string& ws, PipelineOptions opt) {
+  const std::string scene = ws + "/scene";
+  if (!fs::exists(scene + "/cameras.json")) {
+    std::fprintf(stderr, "demo: rendering a synthetic scene (12 frames, 640x480) into %s\n", scene.c_str());
+    SyntheticOptions so;
+    so.num_frames = 12;
+    RunSynth(scene, so);
+  }
+  opt.input = scene + "/images";
+  opt.workspace = ws;
+  if (opt.eval.gt.empty()) opt.eval.gt = scene;
+  if (opt.exporter.formats == "colmap-bin,colmap-txt,ply") opt.exporter.formats = "colmap-bin,colmap-txt,dense,ply,bundler,glb";
+  std::fprintf(stderr, "demo: reconstructing with the %s core\n", opt.core.c_str());
+  const auto outcomes = RunPipeline(opt);
+  std::printf("dage demo: %s\n", ws.c_str());
+  for (const auto& o : outcomes) std::printf("  %-7s %s%s\n", o.stage.c_str(), o.status.c_str(), o.seconds > 0 ? (" (" + std::to_string(int(o.seconds + 0.5)) + " s)").c_str() : "");
+  std::printf("%s", SummariseWorkspace(ws).c_str());
+  return 0;
+}
+
+}  // namespace dage

@@ -1,0 +1,17 @@
+// The `dage demo` and `dage synth` commands.
+#pragma once
+#include <string>
+
+#include "datasets/synthetic_scene.h"
+#include "pipeline/stage_options.h"
+
+namespace dage {
+
+// Generates the synthetic scene (unless already there), reconstructs it with the classical
+// core, exports, evaluates and prints a summary. Returns the process exit code.
+int RunDemo(const std::string& workspace, PipelineOptions base);
+void RunSynth(const std::string& out_dir, const SyntheticOptions& opt);
+// One-paragraph summary of a finished workspace (registered frames, errors, output paths).
+std::string SummariseWorkspace(const std::string& workspace);
+
+}  // namespace dage

@@ -1,0 +1,116 @@
+#include "pipeline/workspace.h"
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+
+#include "scene/atomic_file.h"
+#include "scene/error.h"
+#include "scene/json_utils.h"
+#include "scene/sha256.h"
+
+namespace dage {
+namespace fs = std::filesystem;
+
+static std::string Now() {
+  const auto t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  char b[64];
+  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return b;
+}
+
+Workspace::Workspace(std::string root) : root_(std::move(root)) {
+  std::error_code ec;
+  fs::create_directories(root_, ec);
+  if (ec) Fail(root_, "cannot create workspace folder: " + ec.message(), "choose a writable output folder with -o");
+  const std::string mpath = root_ + "/manifest.json";
+  if (fs::exists(mpath)) {
+    manifest_ = ReadJsonFile(mpath);
+    const int v = manifest_.value("manifest_version", 0);
+    if (v > kManifestVersion)
+      Fail(mpath, "was written by a newer dage (manifest version " + std::to_string(v) + ", this build reads " +
+                      std::to_string(kManifestVersion) + ")", "use that dage version or a fresh workspace folder");
+    if (!manifest_.contains("stages") || !manifest_["stages"].is_object())
+      Fail(mpath, "has no 'stages' object", "delete it to start the workspace afresh");
+  } else {
+    manifest_ = {{"manifest_version", kManifestVersion}, {"dage_version", DAGE_VERSION}, {"stages", nlohmann::json::object()}};
+  }
+  // Probe writability now, so a read-only folder fails before any work.
+  const std::string probe = root_ + "/.write-probe";
+  try {
+    WriteFileAtomically(probe, "ok");
+  } catch (const Error&) {
+    Fail(root_, "is not writable", "choose a writable output folder with -o");
+  }
+  fs::remove(probe, ec);
+}
+
+void Workspace::Save() { WriteFileAtomically(root_ + "/manifest.json", manifest_.dump(1)); }
+
+bool Workspace::IsUpToDate(const std::string& stage, const std::string& key) const {
+  const auto& st = manifest_["stages"];
+  if (!st.contains(stage)) return false;
+  const auto& s = st[stage];
+  if (s.value("key", "") != key) return false;
+  const std::string status = s.value("status", "");
+  if (status == "skipped") return true;
+  if (status != "done") return false;
+  for (const auto& [rel, sum] : s["outputs"].items()) {
+    const std::string p = root_ + "/" + rel;
+    if (!fs::exists(p) || Sha256File(p) != sum.get<std::string>()) return false;
+  }
+  return true;
+}
+
+void Workspace::MarkDone(const std::string& stage, const std::string& key, const nlohmann::json& params,
+                         const std::vector<std::string>& outputs) {
+  nlohmann::json outs = nlohmann::json::object();
+  for (const auto& rel : outputs) outs[rel] = Sha256File(root_ + "/" + rel);
+  manifest_["stages"][stage] = {{"status", "done"}, {"key", key}, {"params", params}, {"version", DAGE_VERSION},
+                                {"finished", Now()}, {"outputs", outs}};
+  Save();
+}
+
+void Workspace::MarkSkipped(const std::string& stage, const std::string& key, const std::string& why) {
+  manifest_["stages"][stage] = {{"status", "skipped"}, {"key", key}, {"why", why}, {"version", DAGE_VERSION}, {"outputs", nlohmann::json::object()}};
+  Save();
+}
+
+void Workspace::MarkFailed(const std::string& stage, const std::string& message) {
+  manifest_["stages"][stage] = {{"status", "failed"}, {"error", message}, {"version", DAGE_VERSION}, {"outputs", nlohmann::json::object()}};
+  Save();
+}
+
+void Workspace::Invalidate(const std::string& stage) {
+  if (manifest_["stages"].contains(stage)) {
+    manifest_["stages"].erase(stage);
+    Save();
+  }
+}
+
+std::string Workspace::OutputDigest(const std::string& stage) const {
+  const auto& st = manifest_["stages"];
+  if (!st.contains(stage)) return "";
+  return Sha256Hex(st[stage].value("key", "") + st[stage]["outputs"].dump());
+}
+
+std::string Workspace::Status(const std::string& stage) const {
+  const auto& st = manifest_["stages"];
+  return st.contains(stage) ? st[stage].value("status", "") : "";
+}
+
+std::vector<std::string> ListStageFiles(const std::string& root, const std::string& stage) {
+  std::vector<std::string> out;
+  const fs::path base = fs::path(root) / stage;
+  if (!fs::exists(base)) return out;
+  for (const auto& e : fs::recursive_directory_iterator(base)) {
+    if (!e.is_regular_file()) continue;
+    const std::string name = e.path().filename().string();
+    if (name.find(".tmp-") != std::string::npos) continue;
+    out.push_back(fs::relative(e.path(), root).string());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace dage

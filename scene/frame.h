@@ -1,0 +1,23 @@
+// One input frame: name, original size, 8-bit RGB image, EXIF focal when present.
+#pragma once
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+
+namespace dage {
+
+struct Frame {
+  std::string name;        // file name of the source image (or video name + index)
+  int width = 0;           // original width in pixels
+  int height = 0;          // original height in pixels
+  cv::Mat image;           // CV_8UC3, RGB order, EXIF orientation applied
+  std::optional<double> focal_mm;          // EXIF FocalLength
+  std::optional<double> focal_35mm;        // EXIF FocalLengthIn35mmFilm
+  // Focal length in pixels implied by EXIF (35 mm equivalent over a 36 mm wide frame), or 0.
+  double ExifFocalPixels() const {
+    if (focal_35mm && *focal_35mm > 0) return *focal_35mm / 36.0 * std::max(width, height);
+    return 0.0;
+  }
+};
+
+}  // namespace dage

@@ -1,0 +1,53 @@
+#include "scene/json_utils.h"
+
+#include <cmath>
+
+#include "scene/atomic_file.h"
+#include "scene/error.h"
+
+namespace dage {
+
+nlohmann::json ToJson(const Intrinsics& in) {
+  nlohmann::json j = {{"width", in.width}, {"height", in.height}, {"fx", in.fx}, {"fy", in.fy}, {"cx", in.cx}, {"cy", in.cy}};
+  const char* names[] = {"none", "simple_radial", "radial", "opencv"};
+  j["distortion"] = names[int(in.distortion)];
+  j["distortion_params"] = in.distortion_params;
+  return j;
+}
+
+Intrinsics IntrinsicsFromJson(const nlohmann::json& j) {
+  Intrinsics in;
+  in.width = j.at("width");
+  in.height = j.at("height");
+  in.fx = j.at("fx"); in.fy = j.at("fy"); in.cx = j.at("cx"); in.cy = j.at("cy");
+  std::string d = j.value("distortion", "none");
+  in.distortion = d == "simple_radial" ? DistortionModel::kSimpleRadial : d == "radial" ? DistortionModel::kRadial
+                  : d == "opencv" ? DistortionModel::kOpenCV : DistortionModel::kNone;
+  if (j.contains("distortion_params")) in.distortion_params = j["distortion_params"].get<std::vector<double>>();
+  return in;
+}
+
+nlohmann::json ToJson(const Pose& p) {
+  nlohmann::json rows = nlohmann::json::array();
+  const Eigen::Matrix4d m = p.Matrix();
+  for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+  return rows;
+}
+
+Pose PoseFromJson(const nlohmann::json& j) {
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = j.at(r).at(c).get<double>();
+  return Pose::FromMatrix(m);
+}
+
+nlohmann::json ReadJsonFile(const std::string& path) {
+  const std::string text = ReadFile(path);
+  try {
+    return nlohmann::json::parse(text);
+  } catch (const std::exception& e) {
+    Fail(path, std::string("invalid JSON (") + e.what() + ")", "fix or delete the file and re-run");
+  }
+}
+
+}  // namespace dage

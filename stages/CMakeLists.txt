@@ -1,0 +1,7 @@
+add_subdirectory(ingest)
+add_subdirectory(core)
+add_subdirectory(refine)
+add_subdirectory(fuse)
+add_subdirectory(mesh)
+add_subdirectory(export)
+add_subdirectory(eval)

@@ -1,0 +1,4 @@
+add_library(dage_core_classical
+  features.cc matching.cc reconstruction.cc bundle_adjustment.cc incremental_mapper.cc patch_match.cc classical_core.cc)
+target_link_libraries(dage_core_classical PUBLIC dage_scene dage_progress
+  PRIVATE opencv_features2d opencv_flann opencv_calib3d Ceres::ceres spdlog::spdlog OpenMP::OpenMP_CXX)

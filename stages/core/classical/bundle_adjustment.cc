@@ -1,0 +1,124 @@
+#include "stages/core/classical/bundle_adjustment.h"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <cmath>
+
+namespace dage {
+namespace {
+
+struct ReprojectionCost {
+  ReprojectionCost(double u, double v) : u(u), v(v) {}
+  template <typename T>
+  bool operator()(const T* cam, const T* q, const T* t, const T* X, T* res) const {
+    T p[3];
+    ceres::QuaternionRotatePoint(q, X, p);  // q stored w, x, y, z
+    p[0] += t[0]; p[1] += t[1]; p[2] += t[2];
+    res[0] = cam[0] * p[0] / p[2] + cam[1] - T(u);
+    res[1] = cam[0] * p[1] / p[2] + cam[2] - T(v);
+    return true;
+  }
+  double u, v;
+};
+
+double Rmse(const SfmReconstruction& r, int* count) {
+  double s = 0;
+  int n = 0;
+  for (const auto& tr : r.tracks) {
+    if (!tr.triangulated) continue;
+    for (const auto& o : tr.observations) {
+      double z;
+      const Eigen::Vector2d e = ProjectPoint(r, o.frame, tr.X, &z) - r.keypoints[o.frame][o.keypoint];
+      s += e.squaredNorm();
+      ++n;
+    }
+  }
+  if (count) *count = n;
+  return n ? std::sqrt(s / n) : 0.0;
+}
+
+}  // namespace
+
+BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
+  BundleReport rep;
+  rep.initial_rmse_px = Rmse(r, nullptr);
+  const int ni = int(r.images.size());
+  std::vector<std::array<double, 4>> qs(ni);
+  std::vector<std::array<double, 3>> ts(ni);
+  std::vector<std::array<double, 3>> cams(r.cameras.size());
+  for (int i = 0; i < ni; ++i) {
+    const auto& q = r.images[i].q;
+    qs[i] = {q.w(), q.x(), q.y(), q.z()};
+    ts[i] = {r.images[i].t.x(), r.images[i].t.y(), r.images[i].t.z()};
+  }
+  for (size_t c = 0; c < cams.size(); ++c) cams[c] = {r.cameras[c].f, r.cameras[c].cx, r.cameras[c].cy};
+  int fixed = opt.fixed_image;
+  if (fixed < 0)
+    for (int i = 0; i < ni && fixed < 0; ++i)
+      if (r.images[i].registered) fixed = i;
+
+  ceres::Problem::Options po;
+  po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+  ceres::HuberLoss loss(opt.huber_px);
+  ceres::QuaternionManifold qman;
+  std::vector<int> pp_constant = {1, 2};
+  ceres::SubsetManifold focal_only(3, pp_constant);
+  std::vector<char> used_img(ni, 0), used_cam(cams.size(), 0);
+  for (auto& tr : r.tracks) {
+    if (!tr.triangulated) continue;
+    bool any_variable = opt.variable_images.empty();
+    if (!any_variable)
+      for (const auto& o : tr.observations) any_variable |= opt.variable_images.count(o.frame) > 0;
+    if (!any_variable) continue;
+    for (const auto& o : tr.observations) {
+      const Eigen::Vector2d& p = r.keypoints[o.frame][o.keypoint];
+      auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 3, 4, 3, 3>(new ReprojectionCost(p.x(), p.y()));
+      const int c = r.images[o.frame].camera;
+      problem.AddResidualBlock(cost, &loss, cams[c].data(), qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
+      used_img[o.frame] = 1;
+      used_cam[c] = 1;
+      ++rep.residuals;
+    }
+  }
+  if (rep.residuals == 0) return rep;
+  for (int i = 0; i < ni; ++i) {
+    if (!used_img[i]) continue;
+    problem.SetManifold(qs[i].data(), &qman);
+    const bool variable = (opt.variable_images.empty() || opt.variable_images.count(i)) && i != fixed;
+    if (!variable) {
+      problem.SetParameterBlockConstant(qs[i].data());
+      problem.SetParameterBlockConstant(ts[i].data());
+    }
+  }
+  for (size_t c = 0; c < cams.size(); ++c) {
+    if (!used_cam[c]) continue;
+    if (!opt.refine_focal && !opt.refine_principal_point) problem.SetParameterBlockConstant(cams[c].data());
+    else if (!opt.refine_principal_point) problem.SetManifold(cams[c].data(), &focal_only);
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = r.NumRegistered() <= 100 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
+  so.max_num_iterations = opt.max_iterations;
+  so.num_threads = opt.num_threads;
+  so.function_tolerance = 1e-7;
+  so.gradient_tolerance = 1e-10;
+  so.parameter_tolerance = 1e-9;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  for (int i = 0; i < ni; ++i) {
+    r.images[i].q = Eigen::Quaterniond(qs[i][0], qs[i][1], qs[i][2], qs[i][3]).normalized();
+    r.images[i].t = {ts[i][0], ts[i][1], ts[i][2]};
+  }
+  for (size_t c = 0; c < cams.size(); ++c) {
+    r.cameras[c].f = cams[c][0];
+    r.cameras[c].cx = cams[c][1];
+    r.cameras[c].cy = cams[c][2];
+  }
+  rep.final_rmse_px = Rmse(r, nullptr);
+  return rep;
+}
+
+}  // namespace dage

@@ -1,0 +1,27 @@
+// Ceres bundle adjustment of an SfmReconstruction: poses (quaternion manifold), 3D points and,
+// by option, the shared focal and principal point; Huber loss on pixel residuals.
+#pragma once
+#include <set>
+
+#include "stages/core/classical/reconstruction.h"
+
+namespace dage {
+
+struct BundleOptions {
+  int max_iterations = 50;
+  double huber_px = 1.0;              // Huber loss scale, pixels
+  bool refine_focal = true;
+  bool refine_principal_point = false;
+  int fixed_image = -1;               // pose held constant (gauge); -1: the first registered
+  std::set<int> variable_images;      // non-empty: only these poses move (local BA)
+  int num_threads = 2;
+};
+
+struct BundleReport {
+  double initial_rmse_px = 0, final_rmse_px = 0;
+  int residuals = 0;
+};
+
+BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt);
+
+}  // namespace dage

@@ -1,0 +1,160 @@
+#include "stages/core/classical/classical_core.h"
+
+#include <omp.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "pipeline/progress.h"
+#include "scene/error.h"
+#include "stages/core/classical/features.h"
+#include "stages/core/classical/incremental_mapper.h"
+#include "stages/core/classical/matching.h"
+#include "stages/core/classical/patch_match.h"
+
+namespace dage {
+
+Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, ClassicalReport* report) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int n = int(frames.size());
+  if (n < 2) Fail("", "the classical core needs at least 2 frames, got " + std::to_string(n), "add more overlapping images");
+  std::vector<ImageFeatures> feats(n);
+  {
+    Progress prog("features", n);
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int i = 0; i < n; ++i) {
+      feats[i] = ExtractFeatures(frames[i].image, opt.features);
+      prog.Tick();
+    }
+  }
+  int textured = 0;
+  for (const auto& f : feats) textured += f.keypoints.size() >= 100;
+  if (textured < 2) Fail("", "fewer than 2 frames have enough texture for features (" + std::to_string(textured) + " of " + std::to_string(n) + ")",
+                         "give textured, focused photos");
+
+  // Cameras: one shared camera unless per-frame; focal from the given intrinsics, EXIF, or a
+  // default that is then self-calibrated from the fundamental matrices.
+  std::vector<SfmCamera> cams;
+  std::vector<int> cam_of(n, 0);
+  bool focal_known = false;
+  auto make_cam = [&](const Frame& f) {
+    SfmCamera c;
+    c.cx = (f.width - 1) / 2.0;
+    c.cy = (f.height - 1) / 2.0;
+    c.f = opt.default_focal_factor * std::max(f.width, f.height);
+    return c;
+  };
+  if (opt.known_intrinsics) {
+    const Intrinsics in = opt.known_intrinsics->width == frames[0].width ? *opt.known_intrinsics
+                                                                          : opt.known_intrinsics->Rescaled(frames[0].width, frames[0].height);
+    SfmCamera c;
+    c.f = 0.5 * (in.fx + in.fy);
+    c.cx = in.cx;
+    c.cy = in.cy;
+    cams.push_back(c);
+    focal_known = true;
+  } else if (opt.per_frame_camera) {
+    focal_known = true;
+    for (int i = 0; i < n; ++i) {
+      SfmCamera c = make_cam(frames[i]);
+      if (frames[i].ExifFocalPixels() > 0) c.f = frames[i].ExifFocalPixels();
+      else focal_known = false;
+      cams.push_back(c);
+      cam_of[i] = i;
+    }
+  } else {
+    SfmCamera c = make_cam(frames[0]);
+    if (frames[0].ExifFocalPixels() > 0) {
+      c.f = frames[0].ExifFocalPixels();
+      focal_known = true;
+    }
+    cams.push_back(c);
+  }
+  std::vector<Eigen::Matrix3d> K(n);
+  for (int i = 0; i < n; ++i) {
+    const SfmCamera& c = cams[cam_of[i]];
+    K[i] << c.f, 0, c.cx, 0, c.f, c.cy, 0, 0, 1;
+  }
+  const auto pairs_to_match = SelectPairs(feats, opt.matching);
+  auto verified = MatchAndVerify(feats, pairs_to_match, K, focal_known, opt.matching);
+  spdlog::info("classical: {} of {} pairs verified", verified.size(), pairs_to_match.size());
+  const double f_initial = cams[0].f;
+  if (!focal_known && !opt.per_frame_camera && !verified.empty()) {
+    const double side = std::max(frames[0].width, frames[0].height);
+    const double f = EstimateFocalFromFundamentals(verified, cams[0].cx, cams[0].cy, 0.3 * side, 6.0 * side);
+    if (f > 0) {
+      spdlog::info("classical: self-calibrated focal {:.1f} px (prior {:.1f})", f, cams[0].f);
+      cams[0].f = f;
+    }
+  }
+  MapperOptions mo = opt.mapper;
+  if (opt.known_intrinsics) {
+    mo.refine_focal = false;
+    mo.refine_principal_point = false;
+  }
+  std::vector<std::string> names;
+  for (const auto& f : frames) names.push_back(f.name);
+  MapperReport mrep;
+  SfmReconstruction rec = RunIncrementalMapper(feats, verified, cams, cam_of, mo, names, &mrep);
+  if (mrep.registered < 2) Fail("", "structure from motion registered fewer than 2 frames", "give more overlapping images");
+  const auto t1 = std::chrono::steady_clock::now();
+
+  Prediction pred;
+  pred.core = "classical";
+  pred.metric_scale = 1.0;
+  pred.scale_is_metric = false;
+  pred.frames.resize(n);
+  for (int i = 0; i < n; ++i) {
+    auto& fp = pred.frames[i];
+    fp.name = frames[i].name;
+    fp.original_width = frames[i].width;
+    fp.original_height = frames[i].height;
+    fp.registered = rec.images[i].registered;
+    if (!fp.registered) continue;
+    const SfmCamera& c = rec.CameraOf(i);
+    fp.intrinsics.width = frames[i].width;
+    fp.intrinsics.height = frames[i].height;
+    fp.intrinsics.fx = fp.intrinsics.fy = c.f;
+    fp.intrinsics.cx = c.cx;
+    fp.intrinsics.cy = c.cy;
+    fp.pose = Pose::FromWorldToCamera(rec.images[i].q.toRotationMatrix(), rec.images[i].t);
+  }
+  // Sparse model with multi-view tracks, for export and refinement.
+  pred.sparse.keypoints = rec.keypoints;
+  for (const auto& tr : rec.tracks) {
+    if (!tr.triangulated) continue;
+    SparsePoint sp;
+    sp.xyz = tr.X;
+    sp.track = tr.observations;
+    double err = 0;
+    cv::Vec3d col(0, 0, 0);
+    for (const auto& o : tr.observations) {
+      double z;
+      err += (ProjectPoint(rec, o.frame, tr.X, &z) - rec.keypoints[o.frame][o.keypoint]).norm();
+      col += cv::Vec3d(feats[o.frame].colors[o.keypoint]);
+    }
+    sp.error = err / tr.observations.size();
+    col /= double(tr.observations.size());
+    sp.rgb = {uint8_t(col[0]), uint8_t(col[1]), uint8_t(col[2])};
+    pred.sparse.points.push_back(std::move(sp));
+  }
+  if (opt.dense) RunPatchMatch(frames, opt.mvs, pred);
+  const auto t2 = std::chrono::steady_clock::now();
+  if (report) {
+    report->registered = mrep.registered;
+    report->unregistered.clear();
+    for (int i : mrep.unregistered) report->unregistered.push_back(names[i]);
+    report->focal_initial = f_initial;
+    report->focal_final = rec.cameras[0].f;
+    report->reprojection_rmse_px = mrep.final_rmse_px;
+    report->points = mrep.points;
+    report->mean_track_length = mrep.mean_track_length;
+    report->seconds_sparse = std::chrono::duration<double>(t1 - t0).count();
+    report->seconds_dense = std::chrono::duration<double>(t2 - t1).count();
+  }
+  for (int i : mrep.unregistered) spdlog::warn("classical: frame '{}' could not be registered and is left out", names[i]);
+  return pred;
+}
+
+}  // namespace dage

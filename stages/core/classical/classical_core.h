@@ -1,0 +1,25 @@
+// The classical (weights-free) core: SIFT, matching, incremental SfM with Ceres BA, then
+// multi-view PatchMatch stereo, filling the Prediction contract.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "scene/frame.h"
+#include "scene/prediction.h"
+#include "stages/core/classical/options.h"
+
+namespace dage {
+
+struct ClassicalReport {
+  int registered = 0;
+  std::vector<std::string> unregistered;
+  double focal_initial = 0, focal_final = 0;
+  double reprojection_rmse_px = 0;
+  int points = 0;
+  double mean_track_length = 0;
+  double seconds_sparse = 0, seconds_dense = 0;
+};
+
+Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, ClassicalReport* report);
+
+}  // namespace dage

@@ -1,0 +1,52 @@
+#include "stages/core/classical/features.h"
+
+#include <algorithm>
+#include <numeric>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace dage {
+
+ImageFeatures ExtractFeatures(const cv::Mat& rgb, const FeatureOptions& opt) {
+  cv::Mat gray;
+  cv::cvtColor(rgb, gray, cv::COLOR_RGB2GRAY);
+  double s = 1.0;
+  const int side = std::max(gray.cols, gray.rows);
+  if (side > opt.max_image_size) {
+    s = double(opt.max_image_size) / side;
+    cv::resize(gray, gray, cv::Size(), s, s, cv::INTER_AREA);
+  }
+  // Ask for more than needed, then keep the strongest: OpenCV's nfeatures cut happens before
+  // duplicate orientations are added.
+  auto sift = cv::SIFT::create(0, 3, opt.contrast_threshold, opt.edge_threshold, 1.6);
+  std::vector<cv::KeyPoint> kps;
+  cv::Mat desc;
+  sift->detect(gray, kps);
+  if (int(kps.size()) > opt.max_features) {
+    std::stable_sort(kps.begin(), kps.end(), [](const cv::KeyPoint& a, const cv::KeyPoint& b) { return a.response > b.response; });
+    kps.resize(opt.max_features);
+  }
+  sift->compute(gray, kps, desc);
+  ImageFeatures f;
+  f.descriptors.create(desc.rows, 128, CV_32F);
+  for (int i = 0; i < desc.rows; ++i) {
+    const float* src = desc.ptr<float>(i);
+    float* dst = f.descriptors.ptr<float>(i);
+    double l1 = 0;
+    for (int k = 0; k < 128; ++k) l1 += std::abs(src[k]);
+    l1 = std::max(l1, 1e-12);
+    for (int k = 0; k < 128; ++k) dst[k] = float(std::sqrt(std::abs(src[k]) / l1));
+  }
+  f.keypoints.reserve(kps.size());
+  for (const auto& k : kps) {
+    // OpenCV SIFT reports positions in the pixel-centre convention already.
+    const double x = k.pt.x / s, y = k.pt.y / s;
+    f.keypoints.emplace_back(x, y);
+    f.scales.push_back(k.size / float(s));
+    const int xi = std::clamp(int(std::lround(x)), 0, rgb.cols - 1), yi = std::clamp(int(std::lround(y)), 0, rgb.rows - 1);
+    f.colors.push_back(rgb.at<cv::Vec3b>(yi, xi));
+  }
+  return f;
+}
+
+}  // namespace dage

@@ -1,0 +1,393 @@
+#include "stages/core/classical/incremental_mapper.h"
+
+#include <omp.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <map>
+#include <numeric>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+
+#include "pipeline/progress.h"
+#include "scene/error.h"
+#include "stages/core/classical/bundle_adjustment.h"
+
+namespace dage {
+namespace {
+
+struct UnionFind {
+  std::vector<int> parent;
+  explicit UnionFind(int n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
+  int Find(int x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  }
+  void Union(int a, int b) {
+    a = Find(a); b = Find(b);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);
+  }
+};
+
+}  // namespace
+
+void BuildTracks(SfmReconstruction& r, const std::vector<VerifiedPair>& pairs) {
+  const int n = int(r.images.size());
+  std::vector<int> offset(n + 1, 0);
+  for (int i = 0; i < n; ++i) offset[i + 1] = offset[i] + int(r.keypoints[i].size());
+  UnionFind uf(offset[n]);
+  std::vector<char> matched(offset[n], 0);
+  for (const auto& p : pairs)
+    for (auto [a, b] : p.matches) {
+      uf.Union(offset[p.i] + a, offset[p.j] + b);
+      matched[offset[p.i] + a] = matched[offset[p.j] + b] = 1;
+    }
+  std::map<int, int> root_to_track;
+  std::vector<std::vector<TrackElement>> elems;
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < int(r.keypoints[i].size()); ++k) {
+      const int node = offset[i] + k;
+      if (!matched[node]) continue;
+      const int root = uf.Find(node);
+      auto it = root_to_track.find(root);
+      if (it == root_to_track.end()) {
+        it = root_to_track.emplace(root, int(elems.size())).first;
+        elems.emplace_back();
+      }
+      elems[it->second].push_back({i, k});
+    }
+  for (auto& im : r.images) im.kp_track.assign(r.keypoints[&im - &r.images[0]].size(), -1);
+  for (auto& e : elems) {
+    // A track that holds two keypoints of one image is ambiguous there: drop those images.
+    std::map<int, int> count;
+    for (const auto& t : e) count[t.frame]++;
+    std::vector<TrackElement> clean;
+    for (const auto& t : e)
+      if (count[t.frame] == 1) clean.push_back(t);
+    if (clean.size() < 2) continue;
+    const int id = int(r.tracks.size());
+    SfmTrack tr;
+    tr.elements = clean;
+    for (const auto& t : clean) r.images[t.frame].kp_track[t.keypoint] = id;
+    r.tracks.push_back(std::move(tr));
+  }
+}
+
+namespace {
+
+double ReprojError(const SfmReconstruction& r, const TrackElement& o, const Eigen::Vector3d& X, double* z) {
+  return (ProjectPoint(r, o.frame, X, z) - r.keypoints[o.frame][o.keypoint]).norm();
+}
+
+// Tries to (re)triangulate a track from its registered elements; keeps the observations that
+// reproject within the threshold in front of the camera.
+bool TriangulateTrack(SfmReconstruction& r, SfmTrack& tr, const MapperOptions& opt) {
+  std::vector<TrackElement> obs;
+  for (const auto& e : tr.elements)
+    if (r.images[e.frame].registered) obs.push_back(e);
+  if (obs.size() < 2) return false;
+  for (int round = 0; round < 2; ++round) {
+    Eigen::Vector3d X;
+    if (!TriangulateDlt(r, obs, &X)) return false;
+    std::vector<TrackElement> good;
+    for (const auto& o : obs) {
+      double z;
+      if (ReprojError(r, o, X, &z) <= opt.max_reproj_px && z > 0) good.push_back(o);
+    }
+    if (good.size() == obs.size() || good.size() < 2) {
+      if (good.size() < 2) {
+        if (round == 0 && obs.size() > 2) {
+          // Outliers can drag the linear solution: fall back to the best-agreeing pair.
+          double best = 1e30;
+          std::vector<TrackElement> bp;
+          for (size_t a = 0; a < obs.size(); ++a)
+            for (size_t b = a + 1; b < obs.size(); ++b) {
+              Eigen::Vector3d Y;
+              if (!TriangulateDlt(r, {obs[a], obs[b]}, &Y)) continue;
+              double za, zb;
+              const double e = ReprojError(r, obs[a], Y, &za) + ReprojError(r, obs[b], Y, &zb);
+              if (za > 0 && zb > 0 && e < best) { best = e; bp = {obs[a], obs[b]}; }
+            }
+          if (bp.empty()) return false;
+          obs = bp;
+          continue;
+        }
+        return false;
+      }
+      if (MaxTriangulationAngleDeg(r, good, X) < opt.min_tri_angle_deg) return false;
+      tr.X = X;
+      tr.observations = good;
+      tr.triangulated = true;
+      return true;
+    }
+    obs = good;
+  }
+  return false;
+}
+
+int FilterObservations(SfmReconstruction& r, const MapperOptions& opt) {
+  int removed = 0;
+  for (auto& tr : r.tracks) {
+    if (!tr.triangulated) continue;
+    std::vector<TrackElement> keep;
+    for (const auto& o : tr.observations) {
+      double z;
+      if (ReprojError(r, o, tr.X, &z) <= opt.max_reproj_px && z > 0) keep.push_back(o);
+      else ++removed;
+    }
+    tr.observations = keep;
+    if (int(keep.size()) < std::max(2, opt.min_track_length) || MaxTriangulationAngleDeg(r, keep, tr.X) < opt.min_tri_angle_deg) {
+      tr.triangulated = false;
+      tr.observations.clear();
+    }
+  }
+  return removed;
+}
+
+int Retriangulate(SfmReconstruction& r, const MapperOptions& opt) {
+  int added = 0;
+  for (auto& tr : r.tracks) {
+    if (tr.triangulated) {
+      // Extend existing points with newly registered observations that agree.
+      for (const auto& e : tr.elements) {
+        if (!r.images[e.frame].registered) continue;
+        bool have = false;
+        for (const auto& o : tr.observations) have |= (o.frame == e.frame);
+        if (have) continue;
+        double z;
+        if (ReprojError(r, e, tr.X, &z) <= opt.max_reproj_px && z > 0) tr.observations.push_back(e);
+      }
+      continue;
+    }
+    added += TriangulateTrack(r, tr, opt);
+  }
+  return added;
+}
+
+BundleOptions MakeBundleOptions(const MapperOptions& opt, int iterations) {
+  BundleOptions b;
+  b.max_iterations = iterations;
+  b.huber_px = opt.huber_px;
+  b.refine_focal = opt.refine_focal;
+  b.num_threads = std::max(1, omp_get_max_threads());
+  return b;
+}
+
+// Two-view geometry of a candidate initial pair: relative pose from the five-point solver on
+// the current intrinsics, and the median triangulation angle of its inliers.
+struct InitCandidate {
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+  double median_angle_deg = 0;
+  int inliers = 0;
+};
+
+bool TwoView(const SfmReconstruction& r, const VerifiedPair& p, InitCandidate* out) {
+  const SfmCamera& ci = r.CameraOf(p.i);
+  const SfmCamera& cj = r.CameraOf(p.j);
+  std::vector<cv::Point2d> a, b;
+  for (auto [x, y] : p.matches) {
+    const auto& ka = r.keypoints[p.i][x];
+    const auto& kb = r.keypoints[p.j][y];
+    a.emplace_back((ka.x() - ci.cx) / ci.f, (ka.y() - ci.cy) / ci.f);
+    b.emplace_back((kb.x() - cj.cx) / cj.f, (kb.y() - cj.cy) / cj.f);
+  }
+  if (a.size() < 8) return false;
+  cv::Mat mask;
+  const double thr = 2.0 / std::sqrt(ci.f * cj.f);
+  cv::Mat E = cv::findEssentialMat(a, b, cv::Mat::eye(3, 3, CV_64F), cv::RANSAC, 0.9999, thr, mask);
+  if (E.rows != 3 || E.cols != 3) return false;
+  cv::Mat R, t;
+  const int good = cv::recoverPose(E, a, b, cv::Mat::eye(3, 3, CV_64F), R, t, mask);
+  if (good < 30) return false;
+  cv::cv2eigen(R, out->R);
+  cv::cv2eigen(t, out->t);
+  out->inliers = good;
+  std::vector<double> angles;
+  const Eigen::Vector3d cj_centre = -out->R.transpose() * out->t;
+  for (size_t k = 0; k < a.size(); ++k) {
+    if (!mask.at<uchar>(int(k))) continue;
+    const Eigen::Vector3d ra(a[k].x, a[k].y, 1), rb = out->R.transpose() * Eigen::Vector3d(b[k].x, b[k].y, 1);
+    // Midpoint-free angle: the angle between the two rays in the first camera frame.
+    const double c = std::clamp(ra.normalized().dot(rb.normalized()), -1.0, 1.0);
+    angles.push_back(std::acos(c) * 180.0 / M_PI);
+  }
+  (void)cj_centre;
+  if (angles.empty()) return false;
+  std::nth_element(angles.begin(), angles.begin() + angles.size() / 2, angles.end());
+  out->median_angle_deg = angles[angles.size() / 2];
+  return true;
+}
+
+}  // namespace
+
+SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
+                                       const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
+                                       const MapperOptions& opt, const std::vector<std::string>& names, MapperReport* report) {
+  SfmReconstruction r;
+  r.cameras = cameras;
+  const int n = int(feats.size());
+  r.images.resize(n);
+  r.keypoints.resize(n);
+  for (int i = 0; i < n; ++i) {
+    r.images[i].camera = camera_of_image[i];
+    r.keypoints[i] = feats[i].keypoints;
+  }
+  BuildTracks(r, pairs);
+  spdlog::info("mapper: {} tracks from {} verified pairs", r.tracks.size(), pairs.size());
+  if (pairs.empty()) Fail("", "no image pair could be matched (textureless, blurred or unrelated images?)", "give overlapping, textured photos");
+
+  // Initial pair: among pairs with enough parallax, the one whose images are best connected
+  // (most verified matches overall) and which has the most inliers itself.
+  std::vector<int> connectivity(n, 0);
+  for (const auto& p : pairs) {
+    connectivity[p.i] += int(p.matches.size());
+    connectivity[p.j] += int(p.matches.size());
+  }
+  std::vector<int> order(pairs.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    const double sa = double(pairs[a].matches.size()) * std::sqrt(double(connectivity[pairs[a].i]) * connectivity[pairs[a].j]);
+    const double sb = double(pairs[b].matches.size()) * std::sqrt(double(connectivity[pairs[b].i]) * connectivity[pairs[b].j]);
+    return sa > sb;
+  });
+  int init = -1;
+  InitCandidate best;
+  double best_angle_seen = 0;
+  for (int k = 0; k < std::min<int>(order.size(), 60); ++k) {
+    InitCandidate c;
+    if (!TwoView(r, pairs[order[k]], &c)) continue;
+    best_angle_seen = std::max(best_angle_seen, c.median_angle_deg);
+    if (c.median_angle_deg >= opt.init_min_angle_deg) {
+      init = order[k];
+      best = c;
+      break;
+    }
+  }
+  if (init < 0)
+    Fail("", "no image pair has enough parallax for an initial model (largest median angle " + std::to_string(best_angle_seen) +
+             " deg; pure rotation or identical frames?)", "move the camera between shots");
+  {
+    const auto& p = pairs[init];
+    r.images[p.i].registered = r.images[p.j].registered = true;
+    r.images[p.i].q = Eigen::Quaterniond::Identity();
+    r.images[p.i].t.setZero();
+    r.images[p.j].q = Eigen::Quaterniond(best.R);
+    r.images[p.j].t = best.t;
+    spdlog::info("mapper: initial pair {} - {} ({} inliers, median angle {:.1f} deg)", names[p.i], names[p.j], best.inliers, best.median_angle_deg);
+  }
+  Retriangulate(r, opt);
+  BundleOptions bo = MakeBundleOptions(opt, opt.ba_max_iterations);
+  bo.fixed_image = pairs[init].i;
+  BundleAdjust(r, bo);
+  FilterObservations(r, opt);
+
+  Progress prog("sfm", n);
+  prog.Tick(2);
+  std::vector<int> failures(n, 0);
+  int since_global = 0;
+  while (true) {
+    // Next best image: the most 2D-3D correspondences.
+    std::vector<std::pair<int, int>> cand;
+    for (int i = 0; i < n; ++i) {
+      if (r.images[i].registered || failures[i] >= 2) continue;
+      int c = 0;
+      for (int tk : r.images[i].kp_track)
+        if (tk >= 0 && r.tracks[tk].triangulated) ++c;
+      if (c >= opt.min_pnp_inliers) cand.emplace_back(-c, i);
+    }
+    if (cand.empty()) break;
+    std::sort(cand.begin(), cand.end());
+    bool registered_one = false;
+    for (auto [negc, i] : cand) {
+      std::vector<cv::Point3d> obj;
+      std::vector<cv::Point2d> img;
+      std::vector<int> kps;
+      for (int k = 0; k < int(r.images[i].kp_track.size()); ++k) {
+        const int tk = r.images[i].kp_track[k];
+        if (tk < 0 || !r.tracks[tk].triangulated) continue;
+        const auto& X = r.tracks[tk].X;
+        obj.emplace_back(X.x(), X.y(), X.z());
+        img.emplace_back(r.keypoints[i][k].x(), r.keypoints[i][k].y());
+        kps.push_back(k);
+      }
+      const SfmCamera& cam = r.CameraOf(i);
+      cv::Mat K = (cv::Mat_<double>(3, 3) << cam.f, 0, cam.cx, 0, cam.f, cam.cy, 0, 0, 1);
+      cv::Mat rvec, tvec, inl;
+      bool ok = false;
+      try {
+        ok = cv::solvePnPRansac(obj, img, K, cv::noArray(), rvec, tvec, false, 2000, opt.pnp_error_px, 0.9999, inl, cv::SOLVEPNP_EPNP);
+      } catch (const cv::Exception&) {
+        ok = false;
+      }
+      if (!ok || inl.rows < opt.min_pnp_inliers) {
+        failures[i]++;
+        continue;
+      }
+      std::vector<cv::Point3d> obj_in;
+      std::vector<cv::Point2d> img_in;
+      for (int k = 0; k < inl.rows; ++k) {
+        obj_in.push_back(obj[inl.at<int>(k)]);
+        img_in.push_back(img[inl.at<int>(k)]);
+      }
+      cv::solvePnP(obj_in, img_in, K, cv::noArray(), rvec, tvec, true, cv::SOLVEPNP_ITERATIVE);
+      cv::Mat Rm;
+      cv::Rodrigues(rvec, Rm);
+      Eigen::Matrix3d R;
+      Eigen::Vector3d t;
+      cv::cv2eigen(Rm, R);
+      cv::cv2eigen(tvec, t);
+      r.images[i].q = Eigen::Quaterniond(R);
+      r.images[i].t = t;
+      r.images[i].registered = true;
+      spdlog::info("mapper: registered {} ({} of {} correspondences)", names[i], inl.rows, obj.size());
+      // Attach inlier observations to their points.
+      for (int k = 0; k < inl.rows; ++k) {
+        const int kp = kps[inl.at<int>(k)];
+        r.tracks[r.images[i].kp_track[kp]].observations.push_back({i, kp});
+      }
+      registered_one = true;
+      prog.Tick();
+      break;
+    }
+    if (!registered_one) continue;  // failures counted; try the remaining candidates
+    Retriangulate(r, opt);
+    ++since_global;
+    // Global BA after every registration while the model is small, then every few images.
+    const int reg = r.NumRegistered();
+    if (reg <= 20 || since_global >= std::max(1, reg / 10)) {
+      bo.max_iterations = reg <= 20 ? opt.ba_max_iterations : 25;
+      BundleAdjust(r, bo);
+      since_global = 0;
+    }
+    FilterObservations(r, opt);
+    Retriangulate(r, opt);
+  }
+  prog.Done();
+  // Final global adjustment (principal point too when asked), filtering, re-triangulation.
+  for (int round = 0; round < 2; ++round) {
+    bo.max_iterations = opt.ba_max_iterations * 2;
+    bo.refine_principal_point = opt.refine_principal_point && round == 1;
+    BundleAdjust(r, bo);
+    FilterObservations(r, opt);
+    Retriangulate(r, opt);
+  }
+  BundleReport final_rep = BundleAdjust(r, bo);
+  FilterObservations(r, opt);
+  if (report) {
+    report->registered = r.NumRegistered();
+    report->unregistered.clear();
+    for (int i = 0; i < n; ++i)
+      if (!r.images[i].registered) report->unregistered.push_back(i);
+    report->final_rmse_px = final_rep.final_rmse_px;
+    int pts = 0;
+    size_t obs = 0;
+    for (const auto& tr : r.tracks)
+      if (tr.triangulated) { ++pts; obs += tr.observations.size(); }
+    report->points = pts;
+    report->mean_track_length = pts ? double(obs) / pts : 0;
+  }
+  return r;
+}
+
+}  // namespace dage

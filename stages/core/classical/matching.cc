@@ -1,0 +1,184 @@
+#include "stages/core/classical/matching.h"
+
+#include <omp.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <map>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+#include <opencv2/flann.hpp>
+#include <set>
+
+namespace dage {
+namespace {
+
+// For each row of a, its two nearest rows of b (L2), through a FLANN kd-forest of b.
+void Knn2(cv::flann::Index& index_b, const cv::Mat& a, cv::Mat& idx, cv::Mat& dist) {
+  index_b.knnSearch(a, idx, dist, 2, cv::flann::SearchParams(64));
+}
+
+std::vector<std::pair<int, int>> MutualRatioMatches(cv::flann::Index& ia, cv::flann::Index& ib, const cv::Mat& da, const cv::Mat& db,
+                                                    double ratio) {
+  std::vector<std::pair<int, int>> out;
+  if (da.rows < 2 || db.rows < 2) return out;
+  cv::Mat i_ab, d_ab, i_ba, d_ba;
+  Knn2(ib, da, i_ab, d_ab);
+  Knn2(ia, db, i_ba, d_ba);
+  const double r2 = ratio * ratio;  // FLANN L2 returns squared distances
+  for (int r = 0; r < da.rows; ++r) {
+    const int j = i_ab.at<int>(r, 0);
+    if (j < 0 || d_ab.at<float>(r, 0) > r2 * d_ab.at<float>(r, 1)) continue;
+    if (i_ba.at<int>(j, 0) != r) continue;
+    if (d_ba.at<float>(j, 0) > r2 * d_ba.at<float>(j, 1)) continue;
+    out.emplace_back(r, j);
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& feats, const MatchingOptions& opt) {
+  const int n = int(feats.size());
+  std::set<std::pair<int, int>> pairs;
+  const bool exhaustive = opt.mode == "exhaustive" || (opt.mode == "auto" && n <= opt.exhaustive_max_frames);
+  if (exhaustive) {
+    for (int i = 0; i < n; ++i)
+      for (int j = i + 1; j < n; ++j) pairs.insert({i, j});
+    return {pairs.begin(), pairs.end()};
+  }
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j <= std::min(n - 1, i + opt.sequential_window); ++j) pairs.insert({i, j});
+  if (opt.loop_candidates > 0 && n > 2) {
+    // Bag of visual words: a 256-word vocabulary from sampled descriptors, tf-idf vectors,
+    // cosine similarity; each frame gets its most similar frames outside the window.
+    cv::Mat sample;
+    for (int i = 0; i < n; ++i) {
+      const cv::Mat& d = feats[i].descriptors;
+      const int step = std::max(1, d.rows / 400);
+      for (int r = 0; r < d.rows; r += step) sample.push_back(d.row(r));
+    }
+    const int words = std::min(256, std::max(2, sample.rows / 4));
+    cv::Mat labels, centres;
+    cv::setRNGSeed(1);
+    cv::kmeans(sample, words, labels, cv::TermCriteria(cv::TermCriteria::COUNT, 8, 0), 1, cv::KMEANS_PP_CENTERS, centres);
+    cv::flann::Index voc(centres, cv::flann::KDTreeIndexParams(2));
+    std::vector<std::vector<float>> tf(n, std::vector<float>(words, 0.f));
+    std::vector<float> df(words, 0.f);
+    for (int i = 0; i < n; ++i) {
+      if (feats[i].descriptors.empty()) continue;
+      cv::Mat idx, dist;
+      voc.knnSearch(feats[i].descriptors, idx, dist, 1, cv::flann::SearchParams(32));
+      for (int r = 0; r < idx.rows; ++r) tf[i][idx.at<int>(r, 0)] += 1.f;
+      for (int w = 0; w < words; ++w) df[w] += tf[i][w] > 0;
+    }
+    for (int i = 0; i < n; ++i) {
+      double norm = 0;
+      for (int w = 0; w < words; ++w) {
+        tf[i][w] *= std::log((n + 1.f) / (df[w] + 1.f));
+        norm += tf[i][w] * tf[i][w];
+      }
+      norm = std::sqrt(std::max(norm, 1e-12));
+      for (auto& v : tf[i]) v = float(v / norm);
+    }
+    for (int i = 0; i < n; ++i) {
+      std::vector<std::pair<float, int>> sim;
+      for (int j = 0; j < n; ++j) {
+        if (std::abs(i - j) <= opt.sequential_window) continue;
+        float s = 0;
+        for (int w = 0; w < words; ++w) s += tf[i][w] * tf[j][w];
+        sim.emplace_back(-s, j);
+      }
+      std::sort(sim.begin(), sim.end());
+      for (int k = 0; k < std::min<int>(opt.loop_candidates, sim.size()); ++k)
+        pairs.insert({std::min(i, sim[k].second), std::max(i, sim[k].second)});
+    }
+  }
+  return {pairs.begin(), pairs.end()};
+}
+
+std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats, const std::vector<std::pair<int, int>>& pairs,
+                                         const std::vector<Eigen::Matrix3d>& K, bool focal_known, const MatchingOptions& opt) {
+  const int n = int(feats.size());
+  std::vector<std::unique_ptr<cv::flann::Index>> index(n);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < n; ++i)
+    if (feats[i].descriptors.rows >= 2)
+      index[i] = std::make_unique<cv::flann::Index>(feats[i].descriptors, cv::flann::KDTreeIndexParams(4), cvflann::FLANN_DIST_L2);
+  std::vector<VerifiedPair> result(pairs.size());
+  std::vector<char> keep(pairs.size(), 0);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (long p = 0; p < long(pairs.size()); ++p) {
+    const int i = pairs[p].first, j = pairs[p].second;
+    if (!index[i] || !index[j]) continue;
+    auto m = MutualRatioMatches(*index[i], *index[j], feats[i].descriptors, feats[j].descriptors, opt.ratio);
+    if (int(m.size()) < opt.min_matches) continue;
+    std::vector<cv::Point2d> a, b;
+    for (auto& [x, y] : m) {
+      a.emplace_back(feats[i].keypoints[x].x(), feats[i].keypoints[x].y());
+      b.emplace_back(feats[j].keypoints[y].x(), feats[j].keypoints[y].y());
+    }
+    cv::Mat mask, Fcv;
+    if (focal_known) {
+      // Five-point RANSAC in normalised coordinates (one focal per image allowed).
+      std::vector<cv::Point2d> na, nb;
+      for (size_t k = 0; k < a.size(); ++k) {
+        na.emplace_back((a[k].x - K[i](0, 2)) / K[i](0, 0), (a[k].y - K[i](1, 2)) / K[i](1, 1));
+        nb.emplace_back((b[k].x - K[j](0, 2)) / K[j](0, 0), (b[k].y - K[j](1, 2)) / K[j](1, 1));
+      }
+      const double thr = opt.max_error_px / std::sqrt(K[i](0, 0) * K[j](0, 0));
+      cv::Mat E = cv::findEssentialMat(na, nb, cv::Mat::eye(3, 3, CV_64F), cv::RANSAC, opt.confidence, thr, mask);
+      if (E.rows != 3 || E.cols != 3) continue;
+      Eigen::Matrix3d Ee;
+      cv::cv2eigen(E, Ee);
+      result[p].F = K[j].inverse().transpose() * Ee * K[i].inverse();
+    } else {
+      Fcv = cv::findFundamentalMat(a, b, cv::FM_RANSAC, opt.max_error_px, opt.confidence, 10000, mask);
+      if (Fcv.rows != 3 || Fcv.cols != 3) continue;
+      cv::cv2eigen(Fcv, result[p].F);
+    }
+    result[p].i = i;
+    result[p].j = j;
+    for (size_t k = 0; k < m.size(); ++k)
+      if (mask.at<uchar>(int(k))) result[p].matches.push_back(m[k]);
+    keep[p] = int(result[p].matches.size()) >= opt.min_inliers;
+  }
+  std::vector<VerifiedPair> out;
+  for (size_t p = 0; p < pairs.size(); ++p)
+    if (keep[p]) out.push_back(std::move(result[p]));
+  return out;
+}
+
+double EstimateFocalFromFundamentals(const std::vector<VerifiedPair>& pairs, double cx, double cy, double f_min, double f_max) {
+  if (pairs.empty()) return 0.0;
+  // Weight pairs by inliers; use the strongest 40 pairs.
+  std::vector<const VerifiedPair*> ps;
+  for (const auto& p : pairs) ps.push_back(&p);
+  std::sort(ps.begin(), ps.end(), [](auto* a, auto* b) { return a->matches.size() > b->matches.size(); });
+  if (ps.size() > 40) ps.resize(40);
+  const int steps = 200;
+  double best_f = 0, best_cost = 1e30;
+  for (int s = 0; s <= steps; ++s) {
+    const double f = f_min * std::pow(f_max / f_min, double(s) / steps);
+    Eigen::Matrix3d Kf;
+    Kf << f, 0, cx, 0, f, cy, 0, 0, 1;
+    std::vector<double> costs;
+    for (auto* p : ps) {
+      const Eigen::Matrix3d E = Kf.transpose() * p->F * Kf;
+      Eigen::JacobiSVD<Eigen::Matrix3d> svd(E);
+      const auto sv = svd.singularValues();
+      if (sv(0) <= 0) continue;
+      costs.push_back((sv(0) - sv(1)) / (sv(0) + sv(1)));
+    }
+    if (costs.empty()) continue;
+    std::nth_element(costs.begin(), costs.begin() + costs.size() / 2, costs.end());
+    const double c = costs[costs.size() / 2];
+    if (c < best_cost) {
+      best_cost = c;
+      best_f = f;
+    }
+  }
+  return best_f;
+}
+
+}  // namespace dage

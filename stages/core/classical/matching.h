@@ -1,0 +1,31 @@
+// Pair selection, descriptor matching (ratio test + mutual check) and geometric verification
+// (five-point essential matrix when the focal is known, fundamental matrix otherwise).
+#pragma once
+#include <Eigen/Core>
+#include <utility>
+#include <vector>
+
+#include "stages/core/classical/features.h"
+#include "stages/core/classical/options.h"
+
+namespace dage {
+
+struct VerifiedPair {
+  int i = -1, j = -1;
+  std::vector<std::pair<int, int>> matches;  // keypoint indices (in i, in j), inliers only
+  Eigen::Matrix3d F = Eigen::Matrix3d::Zero();  // fundamental matrix (pixels), x_j^T F x_i = 0
+};
+
+// Candidate pairs: all pairs, or a sequential window plus bag-of-words loop candidates.
+std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& feats, const MatchingOptions& opt);
+
+// Matches and verifies the given pairs. K[i] is used when focal_known (five-point), otherwise
+// the fundamental matrix is estimated. Runs in parallel over pairs.
+std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats, const std::vector<std::pair<int, int>>& pairs,
+                                         const std::vector<Eigen::Matrix3d>& K, bool focal_known, const MatchingOptions& opt);
+
+// Self-calibration of one shared focal from fundamental matrices: the f whose essential matrices
+// K^T F K come closest to two equal singular values (median over pairs). Returns 0 if undecided.
+double EstimateFocalFromFundamentals(const std::vector<VerifiedPair>& pairs, double cx, double cy, double f_min, double f_max);
+
+}  // namespace dage

@@ -1,0 +1,271 @@
+#include "stages/eval/eval.h"
+
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "fusion/cloud_ops.h"
+#include "scene/atomic_file.h"
+#include "scene/error.h"
+#include "scene/ply_io.h"
+#include "stages/eval/metrics.h"
+#include "stages/eval/report.h"
+
+namespace dage {
+namespace fs = std::filesystem;
+namespace {
+
+// Predicted depth (z times the metric scale) resampled by nearest neighbour to w x h.
+cv::Mat PredDepthAt(const FramePrediction& f, double scale, int w, int h) {
+  cv::Mat d(h, w, CV_32F, cv::Scalar(0));
+  if (f.points.empty()) return d;
+  for (int y = 0; y < h; ++y) {
+    const int py = std::min(f.points.rows - 1, int((y + 0.5) * f.points.rows / h));
+    for (int x = 0; x < w; ++x) {
+      const int px = std::min(f.points.cols - 1, int((x + 0.5) * f.points.cols / w));
+      const cv::Vec3f p = f.points.at<cv::Vec3f>(py, px);
+      if (f.confidence.at<float>(py, px) > 0 && std::isfinite(p[2]) && p[2] > 0) d.at<float>(y, x) = float(p[2] * scale);
+    }
+  }
+  return d;
+}
+
+cv::Mat PredPointsAt(const FramePrediction& f, double scale, int w, int h) {
+  cv::Mat out(h, w, CV_32FC3, cv::Scalar::all(std::numeric_limits<float>::quiet_NaN()));
+  if (f.points.empty()) return out;
+  for (int y = 0; y < h; ++y) {
+    const int py = std::min(f.points.rows - 1, int((y + 0.5) * f.points.rows / h));
+    for (int x = 0; x < w; ++x) {
+      const int px = std::min(f.points.cols - 1, int((x + 0.5) * f.points.cols / w));
+      if (f.confidence.at<float>(py, px) > 0) out.at<cv::Vec3f>(y, x) = f.points.at<cv::Vec3f>(py, px) * float(scale);
+    }
+  }
+  return out;
+}
+
+cv::Mat GtPoints(const cv::Mat& depth, const Intrinsics& in) {
+  cv::Mat out(depth.size(), CV_32FC3, cv::Scalar(0, 0, 0));
+  const Intrinsics k = in.width == depth.cols ? in : in.Rescaled(depth.cols, depth.rows);
+  for (int y = 0; y < depth.rows; ++y)
+    for (int x = 0; x < depth.cols; ++x) {
+      const float z = depth.at<float>(y, x);
+      if (z > 0) out.at<cv::Vec3f>(y, x) = cv::Vec3f(float((x - k.cx) / k.fx * z), float((y - k.cy) / k.fy * z), z);
+    }
+  return out;
+}
+
+PointCloud SurfaceFromGtDepth(const GroundTruth& gt, double voxel) {
+  PointCloud c;
+  for (size_t i = 0; i < gt.size(); ++i) {
+    const cv::Mat P = GtPoints(gt.depth[i], gt.intrinsics[i]);
+    for (int y = 0; y < P.rows; y += 2)
+      for (int x = 0; x < P.cols; x += 2) {
+        const cv::Vec3f p = P.at<cv::Vec3f>(y, x);
+        if (p[2] > 0) c.points.push_back(gt.poses[i].CameraToWorld(Eigen::Vector3d(p[0], p[1], p[2])).cast<float>());
+      }
+  }
+  c = VoxelDownsample(c, voxel);
+  EstimateNormals(c, 20, nullptr);
+  return c;
+}
+
+PointCloud Subsample(const PointCloud& c, size_t max_points) {
+  if (c.size() <= max_points) return c;
+  PointCloud o;
+  const double step = double(c.size()) / max_points;
+  for (double k = 0; size_t(k) < c.size(); k += step) {
+    const size_t i = size_t(k);
+    o.points.push_back(c.points[i]);
+    if (c.HasNormals()) o.normals.push_back(c.normals[i]);
+    if (c.HasColors()) o.colors.push_back(c.colors[i]);
+  }
+  return o;
+}
+
+}  // namespace
+
+nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction& pred, const PointCloud* fused, const GroundTruth& gt,
+                           const EvalOptions& opt, const std::string& out_dir) {
+  const int n = int(pred.frames.size());
+  std::vector<int> match(n, -1);
+  int named = 0;
+  for (int i = 0; i < n; ++i) {
+    match[i] = gt.Find(pred.frames[i].name);
+    named += match[i] >= 0;
+  }
+  if (named < n) {
+    if (int(gt.size()) < n)
+      Fail(gt.source, "has " + std::to_string(gt.size()) + " frames, fewer than the workspace's " + std::to_string(n) + " (and names do not match)",
+           "give the ground truth of the same frames, or select with ?every=N&frames=a-b");
+    if (named == 0 && int(gt.size()) == n) {
+      for (int i = 0; i < n; ++i) match[i] = i;
+      spdlog::warn("eval: frame names differ from the ground truth; matching by order");
+    } else if (named == 0) {
+      Fail(gt.source, "shares no frame names with the workspace", "give the ground truth of these frames");
+    }
+  }
+  nlohmann::json summary;
+  summary["gt"] = gt.source;
+  summary["protocol"] = {{"pose_alignment", opt.metric ? "SE3 (Umeyama on camera centres)" : "Sim3 (Umeyama on camera centres)"},
+                         {"rpe", "evo: E=(G_i^-1 G_j)^-1 (P_i^-1 P_j), RMSE"},
+                         {"depth", "one median scale for the sequence, pixels valid in both"},
+                         {"pointmaps", "MoGe Rel^p / delta^p, per-frame scale"},
+                         {"cloud", "Umeyama Sim3 on corresponding pixels (or centres), point-to-point ICP, nearest neighbours"},
+                         {"icp_threshold", opt.icp_threshold}, {"delta_threshold", opt.delta_threshold}, {"pointmap_delta", opt.pointmap_delta}};
+  // Extent: the ground-truth surface when present, else the camera centres.
+  std::vector<Eigen::Vector3f> gcs;
+  for (const auto& p : gt.poses) gcs.push_back(p.t.cast<float>());
+  double extent = gt.surface.size() ? BoundingDiagonal(gt.surface.points) : BoundingDiagonal(gcs);
+  if (extent <= 0) extent = 1;
+  summary["extent"] = extent;
+
+  ReportData rd;
+  std::vector<Pose> est, ref;
+  std::vector<int> reg_idx;
+  for (int i = 0; i < n; ++i) {
+    if (!pred.frames[i].registered || match[i] < 0) continue;
+    Pose p = pred.frames[i].pose;
+    p.t *= pred.metric_scale;
+    est.push_back(p);
+    ref.push_back(gt.poses[match[i]]);
+    reg_idx.push_back(i);
+  }
+  TrajectoryMetrics tm;
+  if (est.size() >= 3) {
+    tm = EvaluateTrajectory(est, ref, !opt.metric);
+    summary["poses"] = {{"registered", pred.NumRegistered()}, {"total", n}, {"ate_rmse", tm.ate_rmse}, {"ate_mean", tm.ate_mean},
+                        {"ate_median", tm.ate_median}, {"ate_rmse_rel_extent", tm.ate_rmse / extent},
+                        {"rotation_error_mean_deg", tm.rotation_error_mean_deg}, {"rotation_error_median_deg", tm.rotation_error_median_deg},
+                        {"rpe_trans_consecutive", tm.rpe_trans_consecutive}, {"rpe_rot_consecutive_deg", tm.rpe_rot_consecutive_deg},
+                        {"rpe_trans_all", tm.rpe_trans_all}, {"rpe_rot_all_deg", tm.rpe_rot_all_deg}, {"alignment_scale", tm.alignment.s}};
+    for (size_t k = 0; k < est.size(); ++k) {
+      rd.gt_centres.push_back(ref[k].t);
+      rd.est_centres.push_back(tm.alignment(est[k].t));
+      rd.frame_names.push_back(pred.frames[reg_idx[k]].name);
+    }
+    rd.position_errors = tm.position_errors;
+    rd.rotation_errors = tm.rotation_errors_deg;
+  } else {
+    summary["poses"] = {{"registered", pred.NumRegistered()}, {"total", n}, {"note", "fewer than 3 registered frames: no alignment"}};
+  }
+
+  // Depth and pointmaps.
+  std::vector<cv::Mat> pd, gd, pp, gp;
+  std::vector<int> depth_frames;
+  if (gt.HasDepth()) {
+    for (int i : reg_idx) {
+      const cv::Mat& g = gt.depth[match[i]];
+      pd.push_back(PredDepthAt(pred.frames[i], pred.metric_scale, g.cols, g.rows));
+      gd.push_back(g);
+      pp.push_back(PredPointsAt(pred.frames[i], pred.metric_scale, g.cols, g.rows));
+      gp.push_back(GtPoints(g, gt.intrinsics[match[i]]));
+      depth_frames.push_back(i);
+    }
+    const DepthMetrics dm = EvaluateDepth(pd, gd, false, opt.delta_threshold);
+    const DepthMetrics dms = EvaluateDepth(pd, gd, true, opt.delta_threshold);
+    summary["depth"] = {{"abs_rel", dm.abs_rel}, {"delta", dm.delta}, {"coverage", dm.coverage}, {"scale", dm.scale}, {"pixels", dm.pixels},
+                        {"abs_rel_scale_shift", dms.abs_rel}, {"delta_scale_shift", dms.delta}};
+    const PointmapMetrics pm = EvaluatePointmaps(pp, gp, false, opt.pointmap_delta);
+    const PointmapMetrics pms = EvaluatePointmaps(pp, gp, true, opt.pointmap_delta);
+    summary["pointmaps"] = {{"rel", pm.rel}, {"delta", pm.delta}, {"rel_scale_shift", pms.rel}, {"delta_scale_shift", pms.delta}, {"pixels", pm.pixels}};
+  }
+
+  // Clouds.
+  if (fused && fused->size() > 0) {
+    PointCloud ref_cloud = gt.surface;
+    if (ref_cloud.size() == 0 && gt.HasDepth()) ref_cloud = SurfaceFromGtDepth(gt, extent * 0.002);
+    if (ref_cloud.size() > 0) {
+      Sim3 T = tm.alignment;
+      if (gt.HasDepth() && !pp.empty()) {
+        // Corresponding pixels: predicted world points against GT world points.
+        std::vector<Eigen::Vector3d> a, b;
+        for (size_t k = 0; k < pp.size(); ++k) {
+          const int i = depth_frames[k];
+          const FramePrediction& f = pred.frames[i];
+          Pose P = f.pose;
+          P.t *= pred.metric_scale;
+          for (int y = 0; y < pp[k].rows; y += 8)
+            for (int x = 0; x < pp[k].cols; x += 8) {
+              const cv::Vec3f q = pp[k].at<cv::Vec3f>(y, x), g = gp[k].at<cv::Vec3f>(y, x);
+              if (!std::isfinite(q[0]) || !(g[2] > 0)) continue;
+              a.push_back(P.CameraToWorld(Eigen::Vector3d(q[0], q[1], q[2])));
+              b.push_back(gt.poses[match[i]].CameraToWorld(Eigen::Vector3d(g[0], g[1], g[2])));
+            }
+        }
+        if (a.size() >= 10) T = Umeyama(a, b, !opt.metric);
+      }
+      PointCloud aligned = Subsample(*fused, opt.max_eval_points);
+      for (auto& p : aligned.points) p = T(p.cast<double>()).cast<float>();
+      for (auto& nrm : aligned.normals) nrm = (T.R * nrm.cast<double>()).cast<float>();
+      const PointCloud ref_sub = Subsample(ref_cloud, opt.max_eval_points);
+      std::vector<Eigen::Vector3d> src, dst;
+      for (size_t i = 0; i < aligned.size(); i += std::max<size_t>(1, aligned.size() / 20000)) src.push_back(aligned.points[i].cast<double>());
+      for (const auto& p : ref_sub.points) dst.push_back(p.cast<double>());
+      const Sim3 icp = IcpPointToPoint(src, dst, opt.icp_threshold, 30, false);
+      for (auto& p : aligned.points) p = icp(p.cast<double>()).cast<float>();
+      for (auto& nrm : aligned.normals) nrm = (icp.R * nrm.cast<double>()).cast<float>();
+      const double thr = opt.fscore_threshold > 0 ? opt.fscore_threshold : 0.005 * extent;
+      const CloudMetrics cm = EvaluateClouds(aligned, ref_sub, thr);
+      summary["cloud"] = {{"accuracy_mean", cm.accuracy_mean}, {"accuracy_median", cm.accuracy_median}, {"completeness_mean", cm.completeness_mean},
+                          {"completeness_median", cm.completeness_median}, {"chamfer", cm.chamfer}, {"normal_consistency", cm.normal_consistency},
+                          {"precision", cm.precision}, {"recall", cm.recall}, {"fscore", cm.fscore}, {"fscore_threshold", thr},
+                          {"accuracy_rel_extent", cm.accuracy_mean / extent}, {"completeness_rel_extent", cm.completeness_mean / extent},
+                          {"pred_points", aligned.size()}, {"gt_points", ref_sub.size()}, {"reference", gt.surface.size() ? "dataset surface" : "fused GT depth"}};
+      rd.accuracy_distances = cm.accuracy_distances;
+      PointCloud err = aligned;
+      err.colors.resize(err.size());
+      for (size_t i = 0; i < err.size(); ++i) {
+        const cv::Vec3b c = FalseColour(cm.accuracy_distances[i] / (4 * thr));
+        err.colors[i] = {c[0], c[1], c[2]};
+      }
+      WritePly(out_dir + "/error_cloud.ply", err);
+    }
+  }
+  fs::create_directories(out_dir);
+  std::ostringstream csv;
+  csv << "name,registered,position_error,rotation_error_deg,abs_rel,delta,coverage\n";
+  for (int i = 0; i < n; ++i) {
+    csv << pred.frames[i].name << "," << (pred.frames[i].registered ? 1 : 0);
+    auto it = std::find(reg_idx.begin(), reg_idx.end(), i);
+    if (it != reg_idx.end() && !tm.position_errors.empty()) {
+      const size_t k = it - reg_idx.begin();
+      csv << "," << tm.position_errors[k] << "," << tm.rotation_errors_deg[k];
+    } else {
+      csv << ",,";
+    }
+    auto dt = std::find(depth_frames.begin(), depth_frames.end(), i);
+    if (dt != depth_frames.end()) {
+      const size_t k = dt - depth_frames.begin();
+      const DepthMetrics f = EvaluateDepth({pd[k]}, {gd[k]}, false, opt.delta_threshold);
+      csv << "," << f.abs_rel << "," << f.delta << "," << f.coverage;
+    } else {
+      csv << ",,,";
+    }
+    csv << "\n";
+  }
+  WriteFileAtomically(out_dir + "/per_frame.csv", csv.str());
+  // Report: a few frames spread over the sequence.
+  for (int r = 0; r < std::min<int>(opt.report_frames, depth_frames.size()); ++r) {
+    const size_t k = depth_frames.size() * r / std::max(1, opt.report_frames);
+    const int i = depth_frames[k];
+    ReportFrame rf;
+    rf.name = pred.frames[i].name;
+    rf.gt_depth = gd[k];
+    cv::Mat pdk = pd[k].clone();
+    if (summary["depth"].contains("scale")) pdk *= summary["depth"]["scale"].get<double>();
+    rf.pred_depth = pdk;
+    rf.image = i < int(images.size()) && !images[i].empty() ? images[i] : cv::Mat(gd[k].size(), CV_8UC3, cv::Scalar(0, 0, 0));
+    if (rf.image.size() != rf.gt_depth.size()) cv::resize(rf.image, rf.image, rf.gt_depth.size());
+    rd.frames.push_back(rf);
+  }
+  rd.summary = summary;
+  WriteFileAtomically(out_dir + "/report.html", RenderHtmlReport(rd));
+  WriteFileAtomically(out_dir + "/summary.json", summary.dump(1));
+  return summary;
+}
+
+}  // namespace dage

@@ -1,0 +1,158 @@
+// BuildColmapModel: a COLMAP sparse model from a Prediction, with multi-view tracks.
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "scene/error.h"
+#include "stages/export/export_stage.h"
+
+namespace dage {
+namespace {
+
+std::vector<double> CameraParams(const std::string& model, const Intrinsics& k) {
+  // COLMAP's principal point is half a pixel right/down of OpenCV's (pixel centres at +0.5).
+  const double cx = k.cx + 0.5, cy = k.cy + 0.5, f = 0.5 * (k.fx + k.fy);
+  if (model == "SIMPLE_PINHOLE") return {f, cx, cy};
+  if (model == "PINHOLE") return {k.fx, k.fy, cx, cy};
+  if (model == "SIMPLE_RADIAL") return {f, cx, cy, k.distortion == DistortionModel::kSimpleRadial && !k.distortion_params.empty() ? k.distortion_params[0] : 0.0};
+  if (model == "RADIAL") return {f, cx, cy, 0.0, 0.0};
+  if (model == "OPENCV") return {k.fx, k.fy, cx, cy, 0, 0, 0, 0};
+  Fail("--camera-model", "unknown COLMAP camera model '" + model + "'", "use SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
+}
+
+bool Valid(const cv::Vec3f& p) { return std::isfinite(p[2]) && p[2] > 0; }
+
+}  // namespace
+
+ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction& pred, const ExportOptions& opt) {
+  ColmapModel m;
+  const double s = pred.metric_scale;
+  const int n = int(pred.frames.size());
+  std::vector<uint32_t> image_id(n, 0);
+  std::vector<Intrinsics> full(n);
+  // Cameras at the original resolution.
+  for (int i = 0; i < n; ++i) {
+    const auto& f = pred.frames[i];
+    if (!f.registered) continue;
+    const int W = f.original_width > 0 ? f.original_width : (i < int(frames.size()) ? frames[i].width : f.intrinsics.width);
+    const int H = f.original_height > 0 ? f.original_height : (i < int(frames.size()) ? frames[i].height : f.intrinsics.height);
+    full[i] = (f.intrinsics.width == W && f.intrinsics.height == H) ? f.intrinsics : f.intrinsics.Rescaled(W, H);
+    ColmapCamera cam;
+    cam.model = opt.camera_model;
+    cam.width = W;
+    cam.height = H;
+    cam.params = CameraParams(opt.camera_model, full[i]);
+    uint32_t cid = 0;
+    if (!opt.per_frame_cameras)
+      for (const auto& [id, c] : m.cameras)
+        if (c.width == cam.width && c.height == cam.height && c.params == cam.params) cid = id;
+    if (cid == 0) {
+      cid = uint32_t(m.cameras.size() + 1);
+      cam.id = cid;
+      m.cameras[cid] = cam;
+    }
+    ColmapImage im;
+    im.id = uint32_t(i + 1);
+    im.camera_id = cid;
+    im.name = f.name;
+    const Eigen::Quaterniond q(f.pose.RotationWorldToCamera());
+    im.qvec = {q.w(), q.x(), q.y(), q.z()};
+    const Eigen::Vector3d t = f.pose.TranslationWorldToCamera() * s;
+    im.tvec = {t.x(), t.y(), t.z()};
+    image_id[i] = im.id;
+    m.images[im.id] = im;
+  }
+  auto colour_at = [&](int i, double u, double v) -> std::array<uint8_t, 3> {
+    if (i >= int(frames.size()) || frames[i].image.empty()) return {128, 128, 128};
+    const int x = std::clamp(int(std::lround(u)), 0, frames[i].image.cols - 1), y = std::clamp(int(std::lround(v)), 0, frames[i].image.rows - 1);
+    const cv::Vec3b c = frames[i].image.at<cv::Vec3b>(y, x);
+    return {c[0], c[1], c[2]};
+  };
+  uint64_t next_point = 1;
+  if (!pred.sparse.Empty()) {
+    // Tracks of the core: every keypoint becomes a 2D point, observed ones link to their 3D point.
+    for (int i = 0; i < n; ++i) {
+      if (!image_id[i] || i >= int(pred.sparse.keypoints.size())) continue;
+      auto& im = m.images[image_id[i]];
+      for (const auto& kp : pred.sparse.keypoints[i]) im.points2d.push_back({kp.x() + 0.5, kp.y() + 0.5, -1});
+    }
+    for (const auto& sp : pred.sparse.points) {
+      ColmapPoint3D p;
+      for (const auto& te : sp.track) {
+        if (te.frame < 0 || te.frame >= n || !image_id[te.frame]) continue;
+        p.track.push_back({image_id[te.frame], uint32_t(te.keypoint)});
+      }
+      if (p.track.size() < 2 && !opt.keep_single_view) continue;
+      p.id = next_point++;
+      const Eigen::Vector3d X = sp.xyz * s;
+      p.xyz = {X.x(), X.y(), X.z()};
+      p.rgb = sp.rgb;
+      for (const auto& t : p.track) m.images[t.image_id].points2d[t.point2d_idx].point3d_id = int64_t(p.id);
+      m.points[p.id] = std::move(p);
+    }
+  } else {
+    // Tracks from the pointmaps: sample pixels, project into every other frame, keep an
+    // observation where the point is in front, inside and agrees with that frame's depth.
+    size_t valid_total = 0;
+    for (const auto& f : pred.frames)
+      if (f.registered && !f.points.empty()) valid_total += size_t(cv::countNonZero(f.confidence > 0));
+    const int stride = std::max(1, int(std::ceil(std::sqrt(double(valid_total) / std::max(1, opt.max_points)))));
+    for (int i = 0; i < n; ++i) {
+      const auto& f = pred.frames[i];
+      if (!image_id[i] || f.points.empty()) continue;
+      const double sx = double(full[i].width) / f.points.cols, sy = double(full[i].height) / f.points.rows;
+      for (int y = stride / 2; y < f.points.rows; y += stride)
+        for (int x = stride / 2; x < f.points.cols; x += stride) {
+          const cv::Vec3f pc = f.points.at<cv::Vec3f>(y, x);
+          if (!Valid(pc) || !(f.confidence.at<float>(y, x) > 0)) continue;
+          const Eigen::Vector3d Xw = f.pose.CameraToWorld(Eigen::Vector3d(pc[0], pc[1], pc[2]));
+          std::vector<std::pair<int, Eigen::Vector2d>> obs;
+          obs.push_back({i, Eigen::Vector2d((x + 0.5) * sx, (y + 0.5) * sy)});
+          for (int j = 0; j < n; ++j) {
+            const auto& g = pred.frames[j];
+            if (j == i || !image_id[j] || g.points.empty()) continue;
+            const Eigen::Vector3d xj = g.pose.WorldToCamera(Xw);
+            if (xj.z() <= 0) continue;
+            const Eigen::Vector2d uv = g.intrinsics.Project(xj);
+            const int u = int(std::lround(uv.x())), v = int(std::lround(uv.y()));
+            if (u < 0 || v < 0 || u >= g.points.cols || v >= g.points.rows) continue;
+            const cv::Vec3f q = g.points.at<cv::Vec3f>(v, u);
+            if (!Valid(q) || !(g.confidence.at<float>(v, u) > 0)) continue;
+            if (std::abs(q[2] - xj.z()) > opt.track_rel_depth * xj.z()) continue;  // occluded or inconsistent
+            const Eigen::Vector2d full_uv = full[j].Project(xj) + Eigen::Vector2d(0.5, 0.5);
+            obs.push_back({j, full_uv});
+          }
+          if (obs.size() < 2 && !opt.keep_single_view) continue;
+          ColmapPoint3D p;
+          p.id = next_point++;
+          const Eigen::Vector3d X = Xw * s;
+          p.xyz = {X.x(), X.y(), X.z()};
+          p.rgb = colour_at(i, (x + 0.5) * sx - 0.5, (y + 0.5) * sy - 0.5);
+          for (const auto& [j, uv] : obs) {
+            auto& im = m.images[image_id[j]];
+            p.track.push_back({im.id, uint32_t(im.points2d.size())});
+            im.points2d.push_back({uv.x(), uv.y(), int64_t(p.id)});
+          }
+          m.points[p.id] = std::move(p);
+        }
+    }
+  }
+  // Reprojection error of every point against its observations.
+  for (auto& [id, p] : m.points) {
+    double e = 0;
+    for (const auto& t : p.track) {
+      const auto& im = m.images[t.image_id];
+      const auto& cam = m.cameras[im.camera_id];
+      const Eigen::Quaterniond q(im.qvec[0], im.qvec[1], im.qvec[2], im.qvec[3]);
+      const Eigen::Vector3d xc = q * Eigen::Vector3d(p.xyz[0], p.xyz[1], p.xyz[2]) + Eigen::Vector3d(im.tvec[0], im.tvec[1], im.tvec[2]);
+      const bool simple = cam.model == "SIMPLE_PINHOLE" || cam.model == "SIMPLE_RADIAL" || cam.model == "RADIAL";
+      const double fx = cam.params[0], fy = simple ? cam.params[0] : cam.params[1];
+      const double cx = simple ? cam.params[1] : cam.params[2], cy = simple ? cam.params[2] : cam.params[3];
+      const auto& o = im.points2d[t.point2d_idx];
+      e += std::hypot(fx * xc.x() / xc.z() + cx - o.x, fy * xc.y() / xc.z() + cy - o.y);
+    }
+    p.error = p.track.empty() ? 0 : e / p.track.size();
+  }
+  return m;
+}
+
+}  // namespace dage

@@ -1,0 +1,2 @@
+add_library(dage_fuse fuse.cc)
+target_link_libraries(dage_fuse PUBLIC dage_scene PRIVATE dage_fusion dage_progress opencv_imgproc opencv_imgcodecs spdlog::spdlog OpenMP::OpenMP_CXX)

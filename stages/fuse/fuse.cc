@@ -1,0 +1,208 @@
+#include "stages/fuse/fuse.h"
+
+#include <omp.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "fusion/cloud_ops.h"
+#include "pipeline/progress.h"
+#include "scene/error.h"
+
+namespace dage {
+namespace fs = std::filesystem;
+namespace {
+
+bool ValidPoint(const cv::Vec3f& p) { return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]) && p[2] > 0; }
+
+// Pixels kept by confidence, edge and mask tests.
+cv::Mat KeepMask(const FramePrediction& f, const FuseOptions& opt, const cv::Mat& user_mask) {
+  const int H = f.points.rows, W = f.points.cols;
+  cv::Mat keep(H, W, CV_8U, cv::Scalar(0));
+  double thr = opt.conf_threshold;
+  if (opt.conf_percentile >= 0) {
+    std::vector<float> c;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        if (f.confidence.at<float>(y, x) > 0 && ValidPoint(f.points.at<cv::Vec3f>(y, x))) c.push_back(f.confidence.at<float>(y, x));
+    if (!c.empty()) {
+      const size_t k = std::min(c.size() - 1, size_t(opt.conf_percentile / 100.0 * c.size()));
+      std::nth_element(c.begin(), c.begin() + k, c.end());
+      thr = c[k];
+    }
+  }
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const cv::Vec3f p = f.points.at<cv::Vec3f>(y, x);
+      const float c = f.confidence.at<float>(y, x);
+      if (!ValidPoint(p) || !(c > 0) || c < thr) continue;
+      if (!user_mask.empty() && user_mask.at<uchar>(y, x) == 0) continue;
+      bool edge = false;
+      const int nb[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+      for (const auto& o : nb) {
+        const int xx = x + o[0], yy = y + o[1];
+        if (xx < 0 || yy < 0 || xx >= W || yy >= H) continue;
+        const cv::Vec3f q = f.points.at<cv::Vec3f>(yy, xx);
+        if (ValidPoint(q) && std::abs(q[2] - p[2]) > opt.edge_rel_depth * p[2]) edge = true;
+      }
+      if (!edge) keep.at<uchar>(y, x) = 1;
+    }
+  return keep;
+}
+
+// Normal of the pointmap surface at (x, y) from central differences, facing the camera.
+Eigen::Vector3f PixelNormal(const cv::Mat& P, int x, int y) {
+  const int W = P.cols, H = P.rows;
+  const cv::Vec3f a = P.at<cv::Vec3f>(y, std::min(W - 1, x + 1)), b = P.at<cv::Vec3f>(y, std::max(0, x - 1));
+  const cv::Vec3f c = P.at<cv::Vec3f>(std::min(H - 1, y + 1), x), d = P.at<cv::Vec3f>(std::max(0, y - 1), x);
+  if (!ValidPoint(a) || !ValidPoint(b) || !ValidPoint(c) || !ValidPoint(d)) return Eigen::Vector3f::Zero();
+  const Eigen::Vector3f dx(a[0] - b[0], a[1] - b[1], a[2] - b[2]), dy(c[0] - d[0], c[1] - d[1], c[2] - d[2]);
+  Eigen::Vector3f n = dx.cross(dy);
+  if (n.norm() < 1e-12f) return Eigen::Vector3f::Zero();
+  n.normalize();
+  const cv::Vec3f p = P.at<cv::Vec3f>(y, x);
+  if (n.dot(Eigen::Vector3f(p[0], p[1], p[2])) > 0) n = -n;
+  return n;
+}
+
+}  // namespace
+
+PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, const FuseOptions& opt, FuseReport* report) {
+  FuseReport rep;
+  const int n = int(pred.frames.size());
+  const double s = pred.metric_scale;
+  std::vector<cv::Mat> keep(n);
+  std::vector<cv::Mat> colours(n);
+  for (int i = 0; i < n; ++i) {
+    auto& f = pred.frames[i];
+    if (!f.registered || f.points.empty()) continue;
+    cv::Mat um;
+    if (!opt.mask_dir.empty()) {
+      const std::string mp = opt.mask_dir + "/" + fs::path(f.name).stem().string() + ".png";
+      if (fs::exists(mp)) {
+        um = cv::imread(mp, cv::IMREAD_GRAYSCALE);
+        if (um.empty()) Fail(mp, "mask cannot be decoded", "give 8-bit PNG masks (0 = drop)");
+        cv::resize(um, um, f.points.size(), 0, 0, cv::INTER_NEAREST);
+      }
+    }
+    keep[i] = KeepMask(f, opt, um);
+    for (int y = 0; y < f.points.rows; ++y)
+      for (int x = 0; x < f.points.cols; ++x) rep.input_points += ValidPoint(f.points.at<cv::Vec3f>(y, x)) && f.confidence.at<float>(y, x) > 0;
+    if (i < int(frames.size()) && !frames[i].image.empty()) cv::resize(frames[i].image, colours[i], f.points.size(), 0, 0, cv::INTER_AREA);
+  }
+  // Neighbours for the consistency test: frames with the closest centres and similar view directions.
+  auto neighbours = [&](int i) {
+    std::vector<std::pair<double, int>> c;
+    for (int j = 0; j < n; ++j) {
+      if (j == i || keep[j].empty()) continue;
+      const double d = (pred.frames[j].pose.t - pred.frames[i].pose.t).norm();
+      const double dir = pred.frames[j].pose.R.col(2).dot(pred.frames[i].pose.R.col(2));
+      if (dir < 0.0) continue;
+      c.emplace_back(d / (0.5 + dir), j);
+    }
+    std::sort(c.begin(), c.end());
+    std::vector<int> out;
+    for (size_t k = 0; k < std::min<size_t>(c.size(), 10); ++k) out.push_back(c[k].second);
+    return out;
+  };
+  std::vector<PointCloud> per_frame(n);
+  Progress prog("fuse", n);
+  for (int i = 0; i < n; ++i) {
+    auto& f = pred.frames[i];
+    if (keep[i].empty()) { prog.Tick(); continue; }
+    const auto nbs = neighbours(i);
+    PointCloud& pc = per_frame[i];
+    const int H = f.points.rows, W = f.points.cols;
+    size_t kept_conf = 0;
+    const int stride = std::max(1, int(std::ceil(std::sqrt(double(H) * W / opt.max_points_per_frame))));
+    for (int y = 0; y < H; y += stride)
+      for (int x = 0; x < W; x += stride) {
+        if (!keep[i].at<uchar>(y, x)) continue;
+        ++kept_conf;
+        const cv::Vec3f p = f.points.at<cv::Vec3f>(y, x);
+        const Eigen::Vector3d Xc(p[0], p[1], p[2]);
+        const Eigen::Vector3d Xw = f.pose.R * (s * Xc) + s * f.pose.t;
+        if (opt.min_consistent_views > 0) {
+          int agree = 0;
+          for (int j : nbs) {
+            const auto& g = pred.frames[j];
+            const Eigen::Vector3d xj = g.pose.R.transpose() * (Xw / s - g.pose.t);
+            if (xj.z() <= 0) continue;
+            const Eigen::Vector2d uv = g.intrinsics.Project(xj);
+            const int u = int(std::lround(uv.x())), v = int(std::lround(uv.y()));
+            if (u < 0 || v < 0 || u >= g.points.cols || v >= g.points.rows) continue;
+            const cv::Vec3f q = g.points.at<cv::Vec3f>(v, u);
+            if (!ValidPoint(q) || !(g.confidence.at<float>(v, u) > 0)) continue;
+            if (std::abs(q[2] - xj.z()) <= opt.consistency_rel_depth * xj.z()) ++agree;
+            if (agree >= opt.min_consistent_views) break;
+          }
+          if (agree < opt.min_consistent_views) continue;
+        }
+        pc.points.push_back(Xw.cast<float>());
+        const Eigen::Vector3f nc = PixelNormal(f.points, x, y);
+        pc.normals.push_back((f.pose.R.cast<float>() * nc));
+        pc.confidence.push_back(f.confidence.at<float>(y, x));
+        if (!colours[i].empty()) {
+          const cv::Vec3b c = colours[i].at<cv::Vec3b>(y, x);
+          pc.colors.push_back({c[0], c[1], c[2]});
+        } else {
+          pc.colors.push_back({160, 160, 160});
+        }
+      }
+    rep.after_confidence += kept_conf;
+    rep.after_consistency += pc.size();
+    prog.Tick();
+  }
+  prog.Done();
+  // Extent from all kept points (used for the relative tolerances).
+  std::vector<Eigen::Vector3f> all;
+  for (const auto& pc : per_frame) all.insert(all.end(), pc.points.begin(), pc.points.end());
+  rep.extent = BoundingDiagonal(all);
+  if (opt.icp) {
+    PointCloud model;
+    for (int i = 0; i < n; ++i) {
+      PointCloud& pc = per_frame[i];
+      if (pc.size() == 0) continue;
+      if (model.size() > 1000) {
+        PointCloud src = VoxelDownsample(pc, rep.extent * 0.004);
+        bool conv = false;
+        const Sim3 T = IcpPointToPlane(src, VoxelDownsample(model, rep.extent * 0.004), rep.extent * 0.02, 30, &conv);
+        const double rot = RotationAngleDeg(T.R, Eigen::Matrix3d::Identity());
+        if (!conv || T.t.norm() > opt.icp_max_translation_rel * rep.extent || rot > opt.icp_max_rotation_deg) {
+          rep.icp_rejected.push_back(pred.frames[i].name + ": ICP moved " + std::to_string(T.t.norm()) + " / " + std::to_string(rot) + " deg (or did not converge); frame kept as predicted");
+        } else {
+          for (auto& p : pc.points) p = T(p.cast<double>()).cast<float>();
+          for (auto& nn : pc.normals) nn = (T.R * nn.cast<double>()).cast<float>();
+          // The frame's pose moves with it, so later stages see the corrected registration.
+          Pose& P = pred.frames[i].pose;
+          P.R = T.R * P.R;
+          P.t = (T.R * (s * P.t) + T.t) / s;
+        }
+      }
+      model.points.insert(model.points.end(), pc.points.begin(), pc.points.end());
+      model.normals.insert(model.normals.end(), pc.normals.begin(), pc.normals.end());
+    }
+  }
+  PointCloud cloud;
+  for (const auto& pc : per_frame) {
+    cloud.points.insert(cloud.points.end(), pc.points.begin(), pc.points.end());
+    cloud.normals.insert(cloud.normals.end(), pc.normals.begin(), pc.normals.end());
+    cloud.colors.insert(cloud.colors.end(), pc.colors.begin(), pc.colors.end());
+    cloud.confidence.insert(cloud.confidence.end(), pc.confidence.begin(), pc.confidence.end());
+  }
+  if (opt.voxel_size_rel > 0) cloud = VoxelDownsample(cloud, opt.voxel_size_rel * rep.extent);
+  rep.after_voxel = cloud.size();
+  cloud = RemoveStatisticalOutliers(cloud, opt.outlier_neighbours, opt.outlier_std);
+  rep.after_outliers = cloud.size();
+  if (cloud.size() > size_t(opt.normal_neighbours)) EstimateNormals(cloud, opt.normal_neighbours, nullptr);
+  if (report) *report = rep;
+  spdlog::info("fuse: {} input points, {} after confidence/edges, {} after consistency, {} after voxel, {} after outliers", rep.input_points,
+               rep.after_confidence, rep.after_consistency, rep.after_voxel, rep.after_outliers);
+  return cloud;
+}
+
+}  // namespace dage

@@ -1,0 +1,178 @@
+// The only translation unit that includes CGAL (slow to compile): surface reconstruction and
+// its cleanup.
+#include "stages/mesh/mesh.h"
+
+#include <CGAL/Advancing_front_surface_reconstruction.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Scale_space_reconstruction_3/Advancing_front_mesher.h>
+#include <CGAL/Scale_space_reconstruction_3/Jet_smoother.h>
+#include <CGAL/Scale_space_surface_reconstruction_3.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/poisson_surface_reconstruction.h>
+#include <CGAL/property_map.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <map>
+#include <numeric>
+#include <set>
+
+#include "fusion/cloud_ops.h"
+#include "scene/error.h"
+
+namespace dage {
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point3 = Kernel::Point_3;
+using Vector3 = Kernel::Vector_3;
+using PointNormal = std::pair<Point3, Vector3>;
+using SurfaceMesh = CGAL::Surface_mesh<Point3>;
+
+TriangleMesh FromSurfaceMesh(const SurfaceMesh& sm) {
+  TriangleMesh m;
+  std::vector<int> remap(sm.number_of_vertices() + sm.number_of_removed_vertices(), -1);
+  for (auto v : sm.vertices()) {
+    remap[v.idx()] = int(m.vertices.size());
+    const Point3& p = sm.point(v);
+    m.vertices.emplace_back(float(p.x()), float(p.y()), float(p.z()));
+  }
+  for (auto f : sm.faces()) {
+    std::array<int, 3> tri{};
+    int k = 0;
+    for (auto v : CGAL::vertices_around_face(sm.halfedge(f), sm)) {
+      if (k < 3) tri[k] = remap[v.idx()];
+      ++k;
+    }
+    if (k == 3) m.faces.push_back(tri);
+  }
+  return m;
+}
+
+// Keeps the largest connected components, drops faces far from the cloud or with long edges,
+// compacts vertices and transfers colours from the nearest cloud point.
+TriangleMesh Cleanup(const TriangleMesh& in, const PointCloud& cloud, double spacing, const MeshOptions& opt, MeshReport* rep) {
+  NearestNeighbours nn(cloud.points);
+  std::vector<char> keep(in.faces.size(), 1);
+  for (size_t f = 0; f < in.faces.size(); ++f) {
+    const auto& t = in.faces[f];
+    const Eigen::Vector3f a = in.vertices[t[0]], b = in.vertices[t[1]], c = in.vertices[t[2]];
+    const float e = std::max({(a - b).norm(), (b - c).norm(), (c - a).norm()});
+    if (opt.max_edge_factor > 0 && e > opt.max_edge_factor * spacing) { keep[f] = 0; rep->faces_removed_long++; continue; }
+    float d = 0;
+    const Eigen::Vector3f centroid = (a + b + c) / 3.f;
+    float da = 0, db = 0, dc = 0;
+    nn.Nearest(centroid, &d);
+    nn.Nearest(a, &da); nn.Nearest(b, &db); nn.Nearest(c, &dc);
+    if (opt.max_distance_factor > 0 && std::max({d, da, db, dc}) > opt.max_distance_factor * spacing) { keep[f] = 0; rep->faces_removed_far++; }
+  }
+  // Components over the kept faces (union-find on vertices).
+  std::vector<int> parent(in.vertices.size());
+  std::iota(parent.begin(), parent.end(), 0);
+  std::function<int(int)> find = [&](int x) { while (parent[x] != x) x = parent[x] = parent[parent[x]]; return x; };
+  for (size_t f = 0; f < in.faces.size(); ++f) {
+    if (!keep[f]) continue;
+    const auto& t = in.faces[f];
+    for (int k = 1; k < 3; ++k) {
+      const int a = find(t[0]), b = find(t[k]);
+      if (a != b) parent[std::max(a, b)] = std::min(a, b);
+    }
+  }
+  if (opt.keep_components > 0) {
+    std::map<int, size_t> size;
+    for (size_t f = 0; f < in.faces.size(); ++f)
+      if (keep[f]) size[find(in.faces[f][0])]++;
+    std::vector<std::pair<size_t, int>> comps;
+    for (auto [root, s] : size) comps.emplace_back(s, root);
+    std::sort(comps.rbegin(), comps.rend());
+    std::set<int> kept_roots;
+    for (size_t k = 0; k < comps.size(); ++k) {
+      // Keep the N largest, and any component at least 10 % of the largest (a scene may hold
+      // several separate objects).
+      if (int(k) < opt.keep_components || comps[k].first * 10 >= comps[0].first) kept_roots.insert(comps[k].second);
+      else rep->components_removed++;
+    }
+    for (size_t f = 0; f < in.faces.size(); ++f)
+      if (keep[f] && !kept_roots.count(find(in.faces[f][0]))) keep[f] = 0;
+  }
+  TriangleMesh out;
+  std::vector<int> remap(in.vertices.size(), -1);
+  for (size_t f = 0; f < in.faces.size(); ++f) {
+    if (!keep[f]) continue;
+    std::array<int, 3> t{};
+    for (int k = 0; k < 3; ++k) {
+      int& r = remap[in.faces[f][k]];
+      if (r < 0) {
+        r = int(out.vertices.size());
+        out.vertices.push_back(in.vertices[in.faces[f][k]]);
+      }
+      t[k] = r;
+    }
+    out.faces.push_back(t);
+  }
+  if (cloud.HasColors()) {
+    out.colors.resize(out.vertices.size());
+    for (size_t v = 0; v < out.vertices.size(); ++v) {
+      float d;
+      const int j = nn.Nearest(out.vertices[v], &d);
+      out.colors[v] = j >= 0 ? cloud.colors[j] : std::array<uint8_t, 3>{{128, 128, 128}};
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+TriangleMesh ReconstructSurface(const PointCloud& cloud_in, const MeshOptions& opt, MeshReport* report) {
+  MeshReport rep;
+  if (cloud_in.size() < 100) Fail("", "the fused cloud has only " + std::to_string(cloud_in.size()) + " points, too few to mesh", "fuse more frames or lower --conf");
+  PointCloud cloud = cloud_in;
+  if (!cloud.HasNormals() && opt.method == "poisson") EstimateNormals(cloud, 20, nullptr);
+  const double spacing = MeanSpacing(cloud.points);
+  rep.spacing = spacing;
+  TriangleMesh raw;
+  if (opt.method == "poisson") {
+    std::vector<PointNormal> pts;
+    pts.reserve(cloud.size());
+    for (size_t i = 0; i < cloud.size(); ++i) {
+      const auto& p = cloud.points[i];
+      const auto& nrm = cloud.normals[i];
+      pts.emplace_back(Point3(p.x(), p.y(), p.z()), Vector3(nrm.x(), nrm.y(), nrm.z()));
+    }
+    SurfaceMesh sm;
+    const bool ok = CGAL::poisson_surface_reconstruction_delaunay(pts.begin(), pts.end(), CGAL::First_of_pair_property_map<PointNormal>(),
+                                                                 CGAL::Second_of_pair_property_map<PointNormal>(), sm, spacing * opt.poisson_spacing_factor,
+                                                                 opt.poisson_sm_angle, opt.poisson_sm_radius, opt.poisson_sm_distance);
+    if (!ok) Fail("", "Poisson reconstruction failed (normals inconsistent?)", "try --mesh advancing-front");
+    raw = FromSurfaceMesh(sm);
+  } else if (opt.method == "advancing-front") {
+    std::vector<Point3> pts;
+    for (const auto& p : cloud.points) pts.emplace_back(p.x(), p.y(), p.z());
+    std::vector<std::array<std::size_t, 3>> facets;
+    CGAL::advancing_front_surface_reconstruction(pts.begin(), pts.end(), std::back_inserter(facets));
+    for (const auto& p : cloud.points) raw.vertices.push_back(p);
+    for (const auto& f : facets) raw.faces.push_back({int(f[0]), int(f[1]), int(f[2])});
+  } else if (opt.method == "scale-space") {
+    using Reconstruction = CGAL::Scale_space_surface_reconstruction_3<Kernel>;
+    std::vector<Point3> pts;
+    for (const auto& p : cloud.points) pts.emplace_back(p.x(), p.y(), p.z());
+    Reconstruction rec(pts.begin(), pts.end());
+    rec.increase_scale(2, CGAL::Scale_space_reconstruction_3::Jet_smoother<Kernel>());
+    rec.reconstruct_surface(CGAL::Scale_space_reconstruction_3::Advancing_front_mesher<Kernel>(spacing * 8));
+    for (auto it = rec.points_begin(); it != rec.points_end(); ++it) raw.vertices.emplace_back(float(it->x()), float(it->y()), float(it->z()));
+    for (auto it = rec.facets_begin(); it != rec.facets_end(); ++it) raw.faces.push_back({int((*it)[0]), int((*it)[1]), int((*it)[2])});
+  } else {
+    Fail("--mesh", "unknown method '" + opt.method + "'", "use poisson, advancing-front, scale-space or grid");
+  }
+  TriangleMesh out = Cleanup(raw, cloud, spacing, opt, &rep);
+  rep.vertices = out.vertices.size();
+  rep.faces = out.faces.size();
+  spdlog::info("mesh: {} raw faces, {} kept ({} far, {} long removed, {} components removed)", raw.faces.size(), out.faces.size(), rep.faces_removed_far,
+               rep.faces_removed_long, rep.components_removed);
+  if (report) *report = rep;
+  return out;
+}
+
+}  // namespace dage
