@@ -134,7 +134,9 @@ GroundTruth Load7Scenes(const std::string& dir, const SelectOptions& sel) {
     gt.names.push_back(fs::path(img).filename().string());
     gt.image_paths.push_back(img);
     gt.intrinsics.push_back(IntrinsicsFromImage(img, K));
-    gt.poses.push_back(Pose::FromMatrix(m));
+    Pose pose = Pose::FromMatrix(m);
+    pose.R = NearestRotation(pose.R);  // KinectFusion poses are orthonormal to ~1e-4 only
+    gt.poses.push_back(pose);
     if (sel.with_depth) {
       const std::string dp = dir + "/" + stems[i] + ".depth.png";
       cv::Mat d16 = cv::imread(dp, cv::IMREAD_ANYDEPTH);

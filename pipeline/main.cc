@@ -70,6 +70,8 @@ void AddReconstructOptions(CLI::App* c, Flags& f, bool with_input) {
   c->add_option("--camera", f.camera, "shared (default) or per-frame intrinsics")->check(CLI::IsMember({"shared", "per-frame"}));
   c->add_option("--intrinsics", f.intrinsics, "Known intrinsics fx,fy,cx,cy (pixels, original resolution) or a file; kept fixed");
   c->add_option("--max-features", f.p.classical.features.max_features, "SIFT features per image");
+  c->add_option("--sift-contrast", f.p.classical.features.contrast_threshold, "SIFT contrast threshold (lower: more features on weak texture)");
+  c->add_option("--min-inliers", f.p.classical.matching.min_inliers, "Verified inliers needed to keep an image pair");
   c->add_option("--matching", f.p.classical.matching.mode, "auto | exhaustive | sequential")->check(CLI::IsMember({"auto", "exhaustive", "sequential"}));
   c->add_option("--window", f.p.classical.matching.sequential_window, "Sequential matching window (frames)");
   c->add_flag("--refine-principal-point", f.p.classical.mapper.refine_principal_point, "Refine cx, cy in the final bundle adjustment");

@@ -94,7 +94,7 @@ void RequestInterrupt() { g_interrupt = true; }
 nlohmann::json StageParams(const std::string& stage, const PipelineOptions& o) {
   nlohmann::json j;
   if (stage == "ingest") {
-    j = {{"input", fs::absolute(o.input).string()}, {"every", o.ingest.every}, {"max_frames", o.ingest.max_frames},
+    j = {{"input", o.input.empty() ? "" : fs::absolute(o.input).string()}, {"every", o.ingest.every}, {"max_frames", o.ingest.max_frames},
          {"skip_bad", o.ingest.skip_bad}, {"per_frame_camera", o.ingest.per_frame_camera}, {"max_pixels", o.ingest.max_pixels}};
   } else if (stage == "core") {
     j["core"] = o.core;
@@ -111,9 +111,9 @@ nlohmann::json StageParams(const std::string& stage, const PipelineOptions& o) {
       j["dense"] = c.dense;
       if (c.known_intrinsics) j["intrinsics"] = ToJson(*c.known_intrinsics);
     } else {
-      j["weights"] = fs::absolute(o.dage.weights).string();
+      j["weights"] = o.dage.weights.empty() ? "" : fs::absolute(o.dage.weights).string();
       j["weights_digest"] = fs::exists(o.dage.weights) ? std::to_string(fs::file_size(o.dage.weights)) : "";
-      j["config"] = fs::absolute(o.dage.config).string();
+      j["config"] = o.dage.config.empty() ? "" : fs::absolute(o.dage.config).string();
       j["section"] = o.dage.section;
       j["hr_tokens"] = o.dage.hr_tokens;
     }

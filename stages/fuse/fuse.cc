@@ -188,6 +188,15 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
     }
   }
   PointCloud cloud;
+  if (rep.input_points == 0 && !pred.sparse.Empty()) {
+    // Sparse-only prediction: the fused cloud is the core's triangulated points.
+    for (const auto& sp : pred.sparse.points) {
+      cloud.points.push_back((sp.xyz * s).cast<float>());
+      cloud.colors.push_back(sp.rgb);
+      cloud.confidence.push_back(float(sp.track.size()));
+    }
+    rep.after_confidence = rep.after_consistency = cloud.size();
+  }
   for (const auto& pc : per_frame) {
     cloud.points.insert(cloud.points.end(), pc.points.begin(), pc.points.end());
     cloud.normals.insert(cloud.normals.end(), pc.normals.begin(), pc.normals.end());

@@ -142,10 +142,23 @@ TriangleMesh ReconstructSurface(const PointCloud& cloud_in, const MeshOptions& o
       pts.emplace_back(Point3(p.x(), p.y(), p.z()), Vector3(nrm.x(), nrm.y(), nrm.z()));
     }
     SurfaceMesh sm;
-    const bool ok = CGAL::poisson_surface_reconstruction_delaunay(pts.begin(), pts.end(), CGAL::First_of_pair_property_map<PointNormal>(),
-                                                                 CGAL::Second_of_pair_property_map<PointNormal>(), sm, spacing * opt.poisson_spacing_factor,
-                                                                 opt.poisson_sm_angle, opt.poisson_sm_radius, opt.poisson_sm_distance);
-    if (!ok) Fail("", "Poisson reconstruction failed (normals inconsistent?)", "try --mesh advancing-front");
+    bool ok = false;
+    std::string why;
+    // CGAL's surface mesher can trip an assertion on a degenerate start (an initial point lying
+    // exactly on an inserted one); a slightly different spacing gives another start.
+    for (int attempt = 0; attempt < 3 && !ok; ++attempt) {
+      sm.clear();
+      try {
+        ok = CGAL::poisson_surface_reconstruction_delaunay(pts.begin(), pts.end(), CGAL::First_of_pair_property_map<PointNormal>(),
+                                                           CGAL::Second_of_pair_property_map<PointNormal>(), sm,
+                                                           spacing * opt.poisson_spacing_factor * (1.0 + 0.13 * attempt), opt.poisson_sm_angle,
+                                                           opt.poisson_sm_radius, opt.poisson_sm_distance);
+      } catch (const CGAL::Failure_exception& e) {
+        why = e.what();
+        ok = false;
+      }
+    }
+    if (!ok) Fail("", "Poisson reconstruction failed" + (why.empty() ? std::string(" (normals inconsistent?)") : " (" + why + ")"), "try --mesh advancing-front");
     raw = FromSurfaceMesh(sm);
   } else if (opt.method == "advancing-front") {
     std::vector<Point3> pts;

@@ -46,7 +46,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     return c;
   };
   if (opt.known_intrinsics) {
-    const Intrinsics in = opt.known_intrinsics->width == frames[0].width ? *opt.known_intrinsics
+    const Intrinsics in = (opt.known_intrinsics->width == 0 || opt.known_intrinsics->width == frames[0].width) ? *opt.known_intrinsics
                                                                           : opt.known_intrinsics->Rescaled(frames[0].width, frames[0].height);
     SfmCamera c;
     c.f = 0.5 * (in.fx + in.fy);
@@ -80,7 +80,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   auto verified = MatchAndVerify(feats, pairs_to_match, K, focal_known, opt.matching);
   spdlog::info("classical: {} of {} pairs verified", verified.size(), pairs_to_match.size());
   const double f_initial = cams[0].f;
-  if (!focal_known && !opt.per_frame_camera && !verified.empty()) {
+  if (opt.self_calibrate && !focal_known && !opt.per_frame_camera && !verified.empty()) {
     const double side = std::max(frames[0].width, frames[0].height);
     const double f = EstimateFocalFromFundamentals(verified, cams[0].cx, cams[0].cy, 0.3 * side, 6.0 * side);
     if (f > 0) {

@@ -296,7 +296,15 @@ SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, 
         if (tk >= 0 && r.tracks[tk].triangulated) ++c;
       if (c >= opt.min_pnp_inliers) cand.emplace_back(-c, i);
     }
-    if (cand.empty()) break;
+    if (cand.empty()) {
+      for (int i = 0; i < n; ++i) {
+        if (r.images[i].registered) continue;
+        int c = 0;
+        for (int tk : r.images[i].kp_track) c += tk >= 0 && r.tracks[tk].triangulated;
+        spdlog::debug("mapper: {} left with {} 2D-3D correspondences ({} failures)", names[i], c, failures[i]);
+      }
+      break;
+    }
     std::sort(cand.begin(), cand.end());
     bool registered_one = false;
     for (auto [negc, i] : cand) {

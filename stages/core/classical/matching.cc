@@ -9,6 +9,7 @@
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/flann.hpp>
 #include <set>
+#include <spdlog/spdlog.h>
 
 namespace dage {
 namespace {
@@ -136,12 +137,16 @@ std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats
       Fcv = cv::findFundamentalMat(a, b, cv::FM_RANSAC, opt.max_error_px, opt.confidence, 10000, mask);
       if (Fcv.rows != 3 || Fcv.cols != 3) continue;
       cv::cv2eigen(Fcv, result[p].F);
+      cv::Mat hmask;
+      cv::Mat H = cv::findHomography(a, b, cv::RANSAC, opt.max_error_px * 2, hmask, 2000, opt.confidence);
+      if (!H.empty()) result[p].homography_inliers = cv::countNonZero(hmask);
     }
     result[p].i = i;
     result[p].j = j;
     for (size_t k = 0; k < m.size(); ++k)
       if (mask.at<uchar>(int(k))) result[p].matches.push_back(m[k]);
     keep[p] = int(result[p].matches.size()) >= opt.min_inliers;
+    spdlog::debug("match {}-{}: {} putative, {} inliers, {} homography", i, j, m.size(), result[p].matches.size(), result[p].homography_inliers);
   }
   std::vector<VerifiedPair> out;
   for (size_t p = 0; p < pairs.size(); ++p)
@@ -152,8 +157,12 @@ std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats
 double EstimateFocalFromFundamentals(const std::vector<VerifiedPair>& pairs, double cx, double cy, double f_min, double f_max) {
   if (pairs.empty()) return 0.0;
   // Weight pairs by inliers; use the strongest 40 pairs.
+  // Planar scenes and pure rotations leave F ill-determined: use pairs that a homography does
+  // not explain (COLMAP's two-view classification uses the same ratio).
   std::vector<const VerifiedPair*> ps;
-  for (const auto& p : pairs) ps.push_back(&p);
+  for (const auto& p : pairs)
+    if (p.homography_inliers < 0.7 * p.matches.size()) ps.push_back(&p);
+  if (ps.size() < 3) return 0.0;
   std::sort(ps.begin(), ps.end(), [](auto* a, auto* b) { return a->matches.size() > b->matches.size(); });
   if (ps.size() > 40) ps.resize(40);
   const int steps = 200;

@@ -65,6 +65,7 @@ struct ClassicalOptions {
   bool per_frame_camera = false;                // --camera per-frame
   std::optional<Intrinsics> known_intrinsics;   // --intrinsics: fixed, not refined
   double default_focal_factor = 1.2;            // initial focal = factor * max(W, H) without EXIF
+  bool self_calibrate = false;                  // initial focal from fundamental matrices (degenerate when optical axes meet)
   bool dense = true;                            // run PatchMatch (off: sparse only)
 };
 

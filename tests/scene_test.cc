@@ -1,0 +1,148 @@
+// Data-model maths and the scene/ file formats.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "scene/atomic_file.h"
+#include "scene/camera.h"
+#include "scene/error.h"
+#include "scene/npy_io.h"
+#include "scene/ply_io.h"
+#include "scene/pose.h"
+#include "scene/prediction_io.h"
+#include "scene/sha256.h"
+#include "tests/test_util.h"
+
+using namespace dage;
+
+TEST(Pose, InverseComposesToIdentity) {
+  Pose p;
+  p.R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  p.t = {0.3, -1.2, 2.5};
+  const Pose id = p * p.Inverse();
+  EXPECT_LT((id.R - Eigen::Matrix3d::Identity()).norm(), 1e-12);
+  EXPECT_LT(id.t.norm(), 1e-12);
+  const Eigen::Vector3d x(0.1, 0.2, 0.3);
+  EXPECT_LT((p.WorldToCamera(p.CameraToWorld(x)) - x).norm(), 1e-12);
+}
+
+TEST(Pose, WorldToCameraRoundTrip) {
+  Pose p;
+  p.R = Eigen::AngleAxisd(-1.1, Eigen::Vector3d(0, 1, 0)).toRotationMatrix();
+  p.t = {1, 2, 3};
+  const Pose q = Pose::FromWorldToCamera(p.RotationWorldToCamera(), p.TranslationWorldToCamera());
+  EXPECT_LT((q.Matrix() - p.Matrix()).norm(), 1e-12);
+  EXPECT_LT((p.Centre() - Eigen::Vector3d(1, 2, 3)).norm(), 1e-12);
+  EXPECT_NEAR(RotationAngleDeg(p.R, q.R), 0.0, 1e-6);
+}
+
+TEST(Intrinsics, RescaleRoundTripIsExact) {
+  Intrinsics k;
+  k.width = 518; k.height = 392; k.fx = 400.25; k.fy = 401.5; k.cx = 258.3; k.cy = 190.7;
+  const Intrinsics b = k.Rescaled(1036, 784).Rescaled(518, 392);
+  EXPECT_NEAR(b.fx, k.fx, 1e-12);
+  EXPECT_NEAR(b.cx, k.cx, 1e-12);
+  EXPECT_NEAR(b.cy, k.cy, 1e-12);
+  EXPECT_EQ(b.width, 518);
+}
+
+TEST(Intrinsics, RescaleMapsPixelEdgesToPixelEdges) {
+  // The left edge of the image (u = -0.5) and the right edge (u = W - 0.5) map to the new edges.
+  Intrinsics k = Intrinsics::FromFocal(100, 50, 80);
+  const Intrinsics r = k.Rescaled(300, 150);
+  const Eigen::Vector3d ray_left = k.Unproject(-0.5, -0.5), ray_right = k.Unproject(99.5, 49.5);
+  EXPECT_NEAR(r.Project(ray_left).x(), -0.5, 1e-12);
+  EXPECT_NEAR(r.Project(ray_right).x(), 299.5, 1e-12);
+  EXPECT_NEAR(r.Project(ray_right).y(), 149.5, 1e-12);
+}
+
+TEST(Sha256, KnownVectors) {
+  EXPECT_EQ(Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  EXPECT_EQ(Sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(Sha256Hex(std::string(1000, 'a')), "41edece42d63e8d9bf515a9ba6932e1c20cbc9f5a5d134645adb5db1b9737ea3");
+}
+
+TEST(Npy, RoundTripAndTruncation) {
+  test::TempDir t("npy");
+  cv::Mat m(4, 5, CV_32FC3);
+  cv::randu(m, -1, 1);
+  WriteMatNpy(t / "a.npy", m);
+  const cv::Mat r = ReadMatNpy(t / "a.npy");
+  ASSERT_EQ(r.type(), CV_32FC3);
+  EXPECT_EQ(cv::norm(r, m, cv::NORM_INF), 0.0);
+  std::string bytes = ReadFile(t / "a.npy");
+  bytes.resize(bytes.size() - 7);
+  WriteFileAtomically(t / "b.npy", bytes);
+  EXPECT_THROW(ReadMatNpy(t / "b.npy"), Error);
+}
+
+TEST(AtomicFile, FailedWriterLeavesNothing) {
+  test::TempDir t("atomic");
+  EXPECT_THROW(WriteAtomically(t / "out.bin", [](const std::string& tmp) {
+                 std::ofstream(tmp) << "partial";
+                 throw Error("simulated failure mid-write");
+               }),
+               Error);
+  EXPECT_FALSE(std::filesystem::exists(t / "out.bin"));
+  EXPECT_TRUE(std::filesystem::is_empty(t.path()));
+}
+
+TEST(Ply, CloudAndMeshRoundTrip) {
+  test::TempDir t("ply");
+  PointCloud c;
+  for (int i = 0; i < 10; ++i) {
+    c.points.emplace_back(i, 2 * i, 3 * i);
+    c.normals.emplace_back(0, 0, 1);
+    c.colors.push_back({uint8_t(i), 2, 3});
+  }
+  for (bool ascii : {false, true}) {
+    WritePly(t / "c.ply", c, ascii);
+    const PointCloud r = ReadPlyCloud(t / "c.ply");
+    ASSERT_EQ(r.size(), 10u);
+    EXPECT_EQ(r.points[7], c.points[7]);
+    EXPECT_EQ(r.colors[7], c.colors[7]);
+    ASSERT_TRUE(r.HasNormals());
+  }
+  TriangleMesh m;
+  m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  m.faces = {{0, 1, 2}};
+  WritePly(t / "m.ply", m);
+  const TriangleMesh rm = ReadPlyMesh(t / "m.ply");
+  ASSERT_EQ(rm.faces.size(), 1u);
+  EXPECT_EQ(rm.faces[0][2], 2);
+  std::string bytes = ReadFile(t / "m.ply");
+  bytes.resize(bytes.size() - 5);
+  WriteFileAtomically(t / "bad.ply", bytes);
+  EXPECT_THROW(ReadPlyMesh(t / "bad.ply"), Error);
+}
+
+TEST(PredictionIo, RoundTripAndNaNRejection) {
+  test::TempDir t("pred");
+  const auto& sc = test::CachedScene(160, 120, 3);
+  Prediction p = test::PredictionFromScene(sc);
+  p.sparse.keypoints.resize(3);
+  p.sparse.keypoints[0] = {{1, 2}};
+  p.sparse.keypoints[1] = {{3, 4}};
+  SparsePoint sp;
+  sp.xyz = {1, 2, 3};
+  sp.track = {{0, 0}, {1, 0}};
+  p.sparse.points.push_back(sp);
+  WritePrediction(t / "p", p);
+  const Prediction r = ReadPrediction(t / "p");
+  ASSERT_EQ(r.frames.size(), 3u);
+  EXPECT_LT((r.frames[1].pose.Matrix() - p.frames[1].pose.Matrix()).norm(), 1e-12);
+  EXPECT_EQ(cv::norm(r.frames[2].confidence, p.frames[2].confidence, cv::NORM_INF), 0.0);
+  ASSERT_EQ(r.sparse.points.size(), 1u);
+  EXPECT_EQ(r.sparse.points[0].track.size(), 2u);
+  // A NaN in a confident pixel must be refused, naming the file.
+  p.frames[0].points.at<cv::Vec3f>(5, 5)[2] = std::numeric_limits<float>::infinity();
+  WritePrediction(t / "q", p);
+  try {
+    ReadPrediction(t / "q");
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("00000.points.npy"), std::string::npos) << e.what();
+  }
+}
