@@ -1,0 +1,200 @@
+// Ingest of every input kind and of every bad input.
+#include <gtest/gtest.h>
+
+#include <exiv2/exiv2.hpp>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "scene/atomic_file.h"
+#include "scene/error.h"
+#include "stages/ingest/ingest.h"
+#include "tests/test_util.h"
+
+using namespace dage;
+namespace fs = std::filesystem;
+
+namespace {
+cv::Mat Pattern(int w, int h, int type = CV_8UC3) {
+  cv::Mat m(h, w, type);
+  cv::randu(m, 0, type == CV_16UC3 || type == CV_16UC1 ? 65535 : 255);
+  return m;
+}
+
+uint32_t Crc32(const std::string& s) {
+  uint32_t c = 0xffffffffu;
+  for (unsigned char b : s) {
+    c ^= b;
+    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xedb88320u & (0u - (c & 1u)));
+  }
+  return ~c;
+}
+void PutBe32(std::string& s, uint32_t v) {
+  for (int k = 3; k >= 0; --k) s.push_back(char((v >> (8 * k)) & 0xff));
+}
+// A PNG whose header claims w x h pixels but holds no image data.
+void WriteHugePngHeader(const std::string& path, uint32_t w, uint32_t h) {
+  std::string png("\x89PNG\r\n\x1a\n", 8), ihdr = "IHDR";
+  PutBe32(ihdr, w);
+  PutBe32(ihdr, h);
+  ihdr += std::string("\x08\x02\x00\x00\x00", 5);
+  PutBe32(png, 13);
+  png += ihdr;
+  PutBe32(png, Crc32(ihdr));
+  PutBe32(png, 0);
+  png += "IEND";
+  PutBe32(png, Crc32("IEND"));
+  WriteFileAtomically(path, png);
+}
+
+std::string IngestError(const std::string& input, IngestOptions opt = {}) {
+  test::TempDir out("ingest-out");
+  try {
+    RunIngest(input, out / "frames", opt);
+  } catch (const Error& e) {
+    EXPECT_FALSE(fs::exists(out / "frames/frames.json")) << "a failed ingest left a complete-looking frames.json";
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+TEST(Ingest, EveryImageKind) {
+  test::TempDir in("ingest-in"), out("ingest-out");
+  cv::imwrite(in / "a_rgb.jpg", Pattern(64, 48));
+  cv::imwrite(in / "b_rgb.png", Pattern(64, 48));
+  cv::imwrite(in / "c_16bit.png", Pattern(64, 48, CV_16UC3));
+  cv::imwrite(in / "d_grey.png", Pattern(64, 48, CV_8UC1));
+  cv::imwrite(in / "e_rgba.png", Pattern(64, 48, CV_8UC4));
+  cv::imwrite(in / "f_rgb.tiff", Pattern(64, 48));
+  cv::imwrite(in / "g_16bit.tif", Pattern(64, 48, CV_16UC1));
+  std::ofstream(in / "notes.txt") << "not an image; ignored";
+  const IngestReport rep = RunIngest(in.path(), out / "frames", {});
+  EXPECT_EQ(rep.frames, 7);
+  const auto frames = LoadFrames(out / "frames");
+  ASSERT_EQ(frames.size(), 7u);
+  EXPECT_EQ(frames[0].name, "a_rgb.jpg");  // sorted by name
+  for (const auto& f : frames) {
+    EXPECT_EQ(f.image.type(), CV_8UC3) << f.name;
+    EXPECT_EQ(f.width, 64) << f.name;
+  }
+}
+
+TEST(Ingest, ExifOrientationAndFocal) {
+  test::TempDir in("ingest-in"), out("ingest-out");
+  const std::string p = in / "photo.jpg";
+  cv::imwrite(p, Pattern(80, 40));
+  {
+    auto img = Exiv2::ImageFactory::open(p);
+    img->readMetadata();
+    Exiv2::ExifData& exif = img->exifData();
+    exif["Exif.Image.Orientation"] = uint16_t(6);  // rotate 90 degrees clockwise to view
+    exif["Exif.Photo.FocalLength"] = Exiv2::Rational(35, 10);
+    exif["Exif.Photo.FocalLengthIn35mmFilm"] = uint16_t(28);
+    img->setExifData(exif);
+    img->writeMetadata();
+  }
+  RunIngest(in.path(), out / "frames", {});
+  const auto frames = LoadFrames(out / "frames");
+  ASSERT_EQ(frames.size(), 1u);
+  EXPECT_EQ(frames[0].width, 40);
+  EXPECT_EQ(frames[0].height, 80);
+  EXPECT_EQ(frames[0].image.cols, 40);
+  ASSERT_TRUE(frames[0].focal_mm.has_value());
+  EXPECT_NEAR(*frames[0].focal_mm, 3.5, 1e-9);
+  EXPECT_NEAR(frames[0].ExifFocalPixels(), 28.0 / 36.0 * 80, 1e-9);
+}
+
+TEST(Ingest, VideoWithFrameSampling) {
+  test::TempDir in("ingest-in"), out("ingest-out");
+  const std::string v = in / "clip.avi";
+  cv::VideoWriter w(v, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10, cv::Size(64, 48));
+  ASSERT_TRUE(w.isOpened()) << "OpenCV has no video writer backend";
+  for (int i = 0; i < 10; ++i) w.write(Pattern(64, 48));
+  w.release();
+  IngestOptions o;
+  o.every = 3;
+  const IngestReport rep = RunIngest(v, out / "frames", o);
+  EXPECT_EQ(rep.frames, 4);  // frames 0, 3, 6, 9
+  const auto frames = LoadFrames(out / "frames");
+  EXPECT_EQ(frames[1].name, "clip_000003");
+  o.max_frames = 2;
+  test::TempDir out2("ingest-out");
+  EXPECT_EQ(RunIngest(v, out2 / "frames", o).frames, 2);
+}
+
+TEST(Ingest, BadInputsNameTheFile) {
+  test::TempDir in("ingest-in");
+  fs::create_directories(in / "empty");
+  EXPECT_NE(IngestError(in / "empty").find("empty folder"), std::string::npos);
+  fs::create_directories(in / "text");
+  std::ofstream(in / "text/a.txt") << "x";
+  EXPECT_NE(IngestError(in / "text").find("no image files"), std::string::npos);
+  EXPECT_NE(IngestError(in / "missing").find("does not exist"), std::string::npos);
+
+  auto single = [&](const std::string& dir, const std::string& name, const std::function<void(const std::string&)>& make) {
+    fs::create_directories(in / dir);
+    make(in / (dir + "/" + name));
+    return IngestError(in / dir);
+  };
+  std::string e = single("trunc_jpg", "t.jpg", [](const std::string& p) {
+    cv::imwrite(p, Pattern(64, 48));
+    std::string b = ReadFile(p);
+    WriteFileAtomically(p, b.substr(0, b.size() / 2));
+  });
+  EXPECT_NE(e.find("t.jpg"), std::string::npos) << e;
+  e = single("trunc_png", "t.png", [](const std::string& p) {
+    cv::imwrite(p, Pattern(64, 48));
+    std::string b = ReadFile(p);
+    WriteFileAtomically(p, b.substr(0, b.size() / 2));
+  });
+  EXPECT_NE(e.find("t.png"), std::string::npos) << e;
+  e = single("zero", "z.png", [](const std::string& p) { std::ofstream(p).close(); });
+  EXPECT_NE(e.find("zero-byte"), std::string::npos) << e;
+  e = single("tiny", "one.png", [](const std::string& p) { cv::imwrite(p, Pattern(1, 1)); });
+  EXPECT_NE(e.find("one.png: is only 1x1"), std::string::npos) << e;
+  e = single("huge", "huge.png", [](const std::string& p) { WriteHugePngHeader(p, 20000, 20000); });
+  EXPECT_NE(e.find("20000x20000"), std::string::npos) << e;
+  e = single("garbage", "noise.jpg", [](const std::string& p) { WriteFileAtomically(p, std::string(5000, '\x42')); });
+  EXPECT_NE(e.find("noise.jpg"), std::string::npos) << e;
+  e = IngestError(in / "nonvideo.mp4");
+  EXPECT_NE(e.find("does not exist"), std::string::npos) << e;
+  WriteFileAtomically(in / "broken.mp4", "not a video at all");
+  e = IngestError(in / "broken.mp4");
+  EXPECT_NE(e.find("broken.mp4"), std::string::npos) << e;
+}
+
+TEST(Ingest, MixedResolutionsNeedPerFrameCamera) {
+  test::TempDir in("ingest-in"), out("ingest-out");
+  cv::imwrite(in / "a.png", Pattern(64, 48));
+  cv::imwrite(in / "b.png", Pattern(80, 48));
+  const std::string e = IngestError(in.path());
+  EXPECT_NE(e.find("b.png"), std::string::npos) << e;
+  EXPECT_NE(e.find("--camera per-frame"), std::string::npos) << e;
+  IngestOptions o;
+  o.per_frame_camera = true;
+  EXPECT_EQ(RunIngest(in.path(), out / "frames", o).frames, 2);
+}
+
+TEST(Ingest, SkipBadKeepsTheGoodFrames) {
+  test::TempDir in("ingest-in"), out("ingest-out");
+  cv::imwrite(in / "a.png", Pattern(64, 48));
+  cv::imwrite(in / "c.png", Pattern(64, 48));
+  std::ofstream(in / "b.png").close();
+  IngestOptions o;
+  o.skip_bad = true;
+  const IngestReport rep = RunIngest(in.path(), out / "frames", o);
+  EXPECT_EQ(rep.frames, 2);
+  ASSERT_EQ(rep.problems.size(), 1u);
+  EXPECT_NE(rep.problems[0].find("b.png"), std::string::npos);
+}
+
+TEST(Ingest, CliExitsNonZeroWithOneLine) {
+  test::TempDir in("ingest-in"), ws("ingest-ws");
+  fs::create_directories(in / "empty");
+  std::string out;
+  EXPECT_EQ(test::RunDage("reconstruct " + (in / "empty") + " -o " + ws.path(), &out), 2);
+  EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
+  EXPECT_NE(out.find("dage: error: "), std::string::npos) << out;
+}
