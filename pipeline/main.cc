@@ -64,6 +64,7 @@ void AddReconstructOptions(CLI::App* c, Flags& f, bool with_input) {
   c->add_option("--from", f.p.from_stage, "Re-run from this stage on");
   c->add_option("--until", f.p.until_stage, "Stop after this stage");
   c->add_option("--every", f.p.ingest.every, "Keep every N-th frame");
+  c->add_option("--glob", f.p.ingest.glob, "Keep only input files whose names match this pattern");
   c->add_option("--max-frames", f.p.ingest.max_frames, "Use at most N frames");
   c->add_option("--max-pixels", f.p.ingest.max_pixels, "Refuse images with more pixels than this");
   c->add_flag("--skip-bad", f.p.ingest.skip_bad, "Skip unreadable images instead of failing");

@@ -95,7 +95,7 @@ nlohmann::json StageParams(const std::string& stage, const PipelineOptions& o) {
   nlohmann::json j;
   if (stage == "ingest") {
     j = {{"input", o.input.empty() ? "" : fs::absolute(o.input).string()}, {"every", o.ingest.every}, {"max_frames", o.ingest.max_frames},
-         {"skip_bad", o.ingest.skip_bad}, {"per_frame_camera", o.ingest.per_frame_camera}, {"max_pixels", o.ingest.max_pixels}};
+         {"skip_bad", o.ingest.skip_bad}, {"per_frame_camera", o.ingest.per_frame_camera}, {"max_pixels", o.ingest.max_pixels}, {"glob", o.ingest.glob}};
   } else if (stage == "core") {
     j["core"] = o.core;
     if (o.core == "classical") {

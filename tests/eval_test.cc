@@ -77,7 +77,8 @@ TEST(Trajectory, RpeOfAKnownRotationDrift) {
   est[5].R = est[5].R * Eigen::AngleAxisd(2.0 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
   const auto m = EvaluateTrajectory(est, gt, false);
   EXPECT_NEAR(m.rpe_rot_consecutive_deg, std::sqrt(2 * 4.0 / 9), 1e-6);
-  EXPECT_NEAR(m.rotation_errors_deg[5], 2.0, 1e-6);
+  // The orientation alignment spreads the single 2-degree error: 9/10 of it stays on frame 5.
+  EXPECT_NEAR(m.rotation_errors_deg[5], 1.8, 0.01);
 }
 
 TEST(CloudMetrics, KnownOffset) {

@@ -33,6 +33,11 @@ TrajectoryMetrics EvaluateTrajectory(const std::vector<Pose>& est, const std::ve
   std::vector<Eigen::Vector3d> a, b;
   for (size_t i = 0; i < n; ++i) { a.push_back(est[i].t); b.push_back(gt[i].t); }
   m.alignment = Umeyama(a, b, with_scale);
+  // Rotation errors use the rotation that best aligns the orientations themselves (chordal
+  // mean of R_gt R_est^T): centres alone leave the roll about a straight path undetermined.
+  Eigen::Matrix3d acc = Eigen::Matrix3d::Zero();
+  for (size_t i = 0; i < n; ++i) acc += gt[i].R * est[i].R.transpose();
+  const Eigen::Matrix3d R_orient = n ? NearestRotation(acc) : Eigen::Matrix3d::Identity();
   std::vector<Pose> al(n);
   double sum = 0;
   for (size_t i = 0; i < n; ++i) {
@@ -40,7 +45,7 @@ TrajectoryMetrics EvaluateTrajectory(const std::vector<Pose>& est, const std::ve
     const double e = (al[i].t - gt[i].t).norm();
     m.position_errors.push_back(e);
     sum += e;
-    m.rotation_errors_deg.push_back(RotationAngleDeg(al[i].R, gt[i].R));
+    m.rotation_errors_deg.push_back(RotationAngleDeg(R_orient * est[i].R, gt[i].R));
   }
   if (n == 0) return m;
   m.ate_rmse = Rmse(m.position_errors);

@@ -13,7 +13,7 @@ namespace dage {
 struct TrajectoryMetrics {
   Sim3 alignment;                     // estimate -> ground truth
   double ate_rmse = 0, ate_mean = 0, ate_median = 0;
-  double rotation_error_mean_deg = 0, rotation_error_median_deg = 0;
+  double rotation_error_mean_deg = 0, rotation_error_median_deg = 0;  // after the best orientation alignment
   double rpe_trans_consecutive = 0, rpe_rot_consecutive_deg = 0;  // RMSE over consecutive pairs
   double rpe_trans_all = 0, rpe_rot_all_deg = 0;                  // RMSE over all pairs
   std::vector<double> position_errors, rotation_errors_deg;       // per pose

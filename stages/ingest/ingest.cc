@@ -1,5 +1,7 @@
 #include "stages/ingest/ingest.h"
 
+#include <fnmatch.h>
+
 #include <algorithm>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -100,6 +102,7 @@ IngestReport RunIngest(const std::string& input, const std::string& dir, const I
   IngestReport rep;
   std::vector<std::string> images;
   for (const auto& f : files) {
+    if (!opt.glob.empty() && ::fnmatch(opt.glob.c_str(), fs::path(f).filename().c_str(), 0) != 0) continue;
     if (HasImageExtension(f)) images.push_back(f);
   }
   if (images.empty()) {

@@ -15,6 +15,7 @@ struct IngestOptions {
   bool per_frame_camera = false; // allow mixed resolutions (--camera per-frame)
   long long max_pixels = 100'000'000;  // refuse larger images before decoding (pixels)
   int min_side = 16;             // refuse smaller images (pixels)
+  std::string glob;              // keep only file names matching this pattern (e.g. "*.color.jpg")
 };
 
 struct IngestReport {
