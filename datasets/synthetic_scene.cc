@@ -207,7 +207,8 @@ Trajectory ParseTrajectory(const std::string& s) {
   if (s == "orbit") return Trajectory::kOrbit;
   if (s == "forward") return Trajectory::kForward;
   if (s == "handheld") return Trajectory::kHandheld;
-  Fail("--trajectory", "unknown trajectory '" + s + "'", "use orbit, forward or handheld");
+  if (s == "rotation") return Trajectory::kRotation;
+  Fail("--trajectory", "unknown trajectory '" + s + "'", "use orbit, forward, handheld or rotation");
 }
 
 SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
@@ -220,7 +221,9 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
   room.centre = {0, -0.3, 0};
   room.half = {3.5, 1.5, 3.5};
   room.inside = true;
-  room.texture = 0;
+  // Textures depend on the seed, so two seeds give scenes that share no appearance.
+  const int tex_base = int(opt.seed % 100000) * 13;
+  room.texture = tex_base;
   sc.primitives.push_back(room);
   const double floor_y = room.centre.y() + room.half.y();
   std::vector<std::pair<Eigen::Vector2d, double>> placed;
@@ -233,7 +236,7 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
     for (const auto& q : placed) ok &= (q.first - c).norm() > q.second + size * 1.5 + 0.05;
     if (!ok) continue;
     Primitive p;
-    p.texture = 1 + k;
+    p.texture = tex_base + 1 + k;
     if (sphere) {
       p.kind = Primitive::kSphere;
       p.half = Eigen::Vector3d::Constant(size);
@@ -254,7 +257,7 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
     w.kind = Primitive::kBox;
     w.centre = {0.0, floor_y - 0.6, -1.45};
     w.half = {0.35, 0.6, 0.03};
-    w.texture = 7;
+    w.texture = tex_base + 7;
     sc.primitives.push_back(w);
   }
 
@@ -263,7 +266,11 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
   for (int i = 0; i < opt.num_frames; ++i) {
     const double s = opt.num_frames > 1 ? double(i) / (opt.num_frames - 1) : 0.0;
     Pose p;
-    if (opt.trajectory == Trajectory::kForward) {
+    if (opt.trajectory == Trajectory::kRotation) {
+      const double th = (-30.0 + 60.0 * s) * M_PI / 180.0;
+      const Eigen::Vector3d c(0, -0.35, -opt.orbit_radius);
+      p = LookAt(c, c + Eigen::Vector3d(std::sin(th), 0.3, std::cos(th)));
+    } else if (opt.trajectory == Trajectory::kForward) {
       const Eigen::Vector3d c(0.3 * std::sin(3 * s), -0.25, -2.8 + 1.4 * s);
       p = LookAt(c, c + Eigen::Vector3d(0.15 * std::sin(2 * s), 0.35, 1.0));
     } else {

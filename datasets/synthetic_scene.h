@@ -16,7 +16,7 @@
 
 namespace dage {
 
-enum class Trajectory { kOrbit, kForward, kHandheld };
+enum class Trajectory { kOrbit, kForward, kHandheld, kRotation };  // kRotation: pure rotation in place (degenerate)
 
 struct SyntheticOptions {
   uint32_t seed = 7;

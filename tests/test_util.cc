@@ -48,7 +48,7 @@ const SyntheticScene& CachedScene(int w, int h, int n, Trajectory t) {
 
 std::string CachedSceneDir(int w, int h, int n, Trajectory t) {
   // Shared between the test processes ctest runs in parallel: written aside, then renamed.
-  const std::string dir = (fs::temp_directory_path() / "dage-tests" / ("scene-v1-" + SceneKey(w, h, n, t))).string();
+  const std::string dir = (fs::temp_directory_path() / "dage-tests" / ("scene-v2-" + SceneKey(w, h, n, t))).string();
   if (!fs::exists(dir + "/cameras.json")) {
     const std::string tmp = dir + ".tmp-" + std::to_string(::getpid());
     WriteSyntheticScene(CachedScene(w, h, n, t), tmp);

@@ -41,13 +41,16 @@ cv::Mat KeepMask(const FramePrediction& f, const FuseOptions& opt, const cv::Mat
       const float c = f.confidence.at<float>(y, x);
       if (!ValidPoint(p) || !(c > 0) || c < thr) continue;
       if (!user_mask.empty() && user_mask.at<uchar>(y, x) == 0) continue;
+      // Depth discontinuity: the second difference of inverse depth (zero on any plane, however
+      // slanted) is large against the pixel's own inverse depth.
       bool edge = false;
-      const int nb[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
-      for (const auto& o : nb) {
-        const int xx = x + o[0], yy = y + o[1];
-        if (xx < 0 || yy < 0 || xx >= W || yy >= H) continue;
-        const cv::Vec3f q = f.points.at<cv::Vec3f>(yy, xx);
-        if (ValidPoint(q) && std::abs(q[2] - p[2]) > opt.edge_rel_depth * p[2]) edge = true;
+      const float inv = 1.f / p[2];
+      for (const auto& o : {std::pair<int, int>{1, 0}, {0, 1}}) {
+        const int xa = x - o.first, ya = y - o.second, xb = x + o.first, yb = y + o.second;
+        if (xa < 0 || ya < 0 || xb >= W || yb >= H) continue;
+        const cv::Vec3f a = f.points.at<cv::Vec3f>(ya, xa), b = f.points.at<cv::Vec3f>(yb, xb);
+        if (!ValidPoint(a) || !ValidPoint(b)) { edge = true; continue; }
+        if (std::abs(1.f / a[2] + 1.f / b[2] - 2.f * inv) > opt.edge_rel_depth * inv) edge = true;
       }
       if (!edge) keep.at<uchar>(y, x) = 1;
     }

@@ -7,7 +7,7 @@ namespace dage {
 struct FuseOptions {
   double conf_threshold = 0.0;       // absolute confidence threshold (used when conf_percentile < 0)
   double conf_percentile = -1.0;     // drop this percentile of confidence (0-100) per frame; <0: absolute
-  double edge_rel_depth = 0.03;      // edge mask: relative depth jump to a 4-neighbour, fraction
+  double edge_rel_depth = 0.02;      // edge mask: second difference of inverse depth, relative to the pixel's
   std::string mask_dir;              // optional mask images (NAME.png, 0 = drop)
   int min_consistent_views = 1;      // keep a point if at least K other frames see it at a consistent depth
   double consistency_rel_depth = 0.02;  // relative depth tolerance of that check

@@ -148,12 +148,18 @@ RefineReport RefinePrediction(const std::vector<Frame>& frames, Prediction& pred
   }
   BundleReport b2 = BundleAdjust(r, bo);
   rep.rmse_after_px = b2.final_rmse_px;
-  // Scale gauge: the metric scale is preserved unless --free-scale (rescale about frame 0).
+  // Gauge: the refined configuration is mapped back onto the input poses by the similarity
+  // that fits its camera centres best, so the prediction's frame and (metric) scale are kept;
+  // with --free-scale the scale of that map is 1 and the adjusted scale is kept instead.
   std::vector<Eigen::Vector3d> after;
   for (const auto& im : r.images) after.push_back(im.Centre());
-  double scale_fix = 1.0;
-  if (!opt.free_scale && reg.size() >= 3) scale_fix = Umeyama(after, before, true).s;
-  else if (!opt.free_scale && reg.size() == 2) scale_fix = (before[1] - before[0]).norm() / std::max(1e-12, (after[1] - after[0]).norm());
+  Sim3 G;
+  if (reg.size() >= 3) {
+    G = Umeyama(after, before, !opt.free_scale);
+  } else {
+    G.s = opt.free_scale ? 1.0 : (before[1] - before[0]).norm() / std::max(1e-12, (after[1] - after[0]).norm());
+    G.t = before[0] - G.s * after[0];
+  }
   // Per-frame error and rejection of frames without support.
   std::vector<double> err(reg.size(), 0);
   std::vector<int> cnt(reg.size(), 0);
@@ -168,7 +174,6 @@ RefineReport RefinePrediction(const std::vector<Frame>& frames, Prediction& pred
     rep.tracks++;
   }
   rep.per_frame_error_px.assign(n, 0.0);
-  const Eigen::Vector3d c0 = after[0];
   for (size_t k = 0; k < reg.size(); ++k) {
     auto& f = pred.frames[reg[k]];
     rep.per_frame_error_px[reg[k]] = cnt[k] ? err[k] / cnt[k] : 0.0;
@@ -176,10 +181,9 @@ RefineReport RefinePrediction(const std::vector<Frame>& frames, Prediction& pred
       rep.rejected.push_back(f.name + ": only " + std::to_string(cnt[k]) + " track observations; pose kept as predicted");
       continue;
     }
-    const Eigen::Vector3d centre = c0 + scale_fix * (after[k] - c0);
     Pose p;
-    p.R = r.images[k].q.conjugate().toRotationMatrix();
-    p.t = centre / s;
+    p.R = G.R * r.images[k].q.conjugate().toRotationMatrix();
+    p.t = G(after[k]) / s;
     f.pose = p;
     if (opt.refine_focal) {
       const SfmCamera& c = r.cameras[r.images[k].camera];

@@ -9,7 +9,7 @@ struct RefineOptions {
   bool free_scale = false;         // --free-scale: let the scene scale move (off keeps the metric scale)
   double huber_px = 1.0;           // Huber loss scale, pixels
   int max_iterations = 100;        // Ceres iterations
-  int max_features = 4000;         // SIFT features per frame for the tracks
+  int max_features = 8000;         // SIFT features per frame for the tracks
   double ratio = 0.8;              // Lowe ratio
   double overlap_min_fraction = 0.1;  // frames overlap when this fraction of sampled points project into the other
   double max_reproj_px = 4.0;      // observations above this after refinement are rejected

@@ -180,6 +180,7 @@ struct InitCandidate {
   Eigen::Vector3d t;
   double median_angle_deg = 0;
   int inliers = 0;
+  double homography_ratio = 0;  // homography inliers / essential-matrix inliers
 };
 
 bool TwoView(const SfmReconstruction& r, const VerifiedPair& p, InitCandidate* out) {
@@ -197,6 +198,12 @@ bool TwoView(const SfmReconstruction& r, const VerifiedPair& p, InitCandidate* o
   const double thr = 2.0 / std::sqrt(ci.f * cj.f);
   cv::Mat E = cv::findEssentialMat(a, b, cv::Mat::eye(3, 3, CV_64F), cv::RANSAC, 0.9999, thr, mask);
   if (E.rows != 3 || E.cols != 3) return false;
+  // A pair that one homography explains (pure rotation, or a single plane) fixes no depth:
+  // COLMAP's initial-pair rule rejects it the same way.
+  cv::Mat hmask;
+  cv::Mat H = cv::findHomography(a, b, cv::RANSAC, thr * 2, hmask, 2000, 0.999);
+  const int e_inliers = cv::countNonZero(mask);
+  out->homography_ratio = H.empty() ? 0.0 : double(cv::countNonZero(hmask)) / std::max(1, e_inliers);
   cv::Mat R, t;
   const int good = cv::recoverPose(E, a, b, cv::Mat::eye(3, 3, CV_64F), R, t, mask);
   if (good < 30) return false;
@@ -257,6 +264,7 @@ SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, 
   for (int k = 0; k < std::min<int>(order.size(), 60); ++k) {
     InitCandidate c;
     if (!TwoView(r, pairs[order[k]], &c)) continue;
+    if (c.homography_ratio > opt.init_max_homography_ratio) continue;
     best_angle_seen = std::max(best_angle_seen, c.median_angle_deg);
     if (c.median_angle_deg >= opt.init_min_angle_deg) {
       init = order[k];

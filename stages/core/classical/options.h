@@ -28,6 +28,7 @@ struct MatchingOptions {
 
 struct MapperOptions {
   double init_min_angle_deg = 4.0;     // median triangulation angle required for the initial pair
+  double init_max_homography_ratio = 0.85;  // initial pair: reject when a homography explains this share of inliers
   double min_tri_angle_deg = 1.5;      // minimum triangulation angle of a new point
   double max_reproj_px = 4.0;          // observations above this after BA are removed
   int min_pnp_inliers = 20;            // 2D-3D inliers to register an image

@@ -1,0 +1,173 @@
+// The classical core on synthetic scenes, on the shared real sets, and on degenerate input.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "datasets/loaders.h"
+#include "scene/error.h"
+#include "stages/core/classical/classical_core.h"
+#include "stages/eval/metrics.h"
+#include "stages/ingest/ingest.h"
+#include "tests/test_util.h"
+
+using namespace dage;
+namespace fs = std::filesystem;
+
+namespace {
+std::vector<Frame> FramesFromImages(const std::vector<cv::Mat>& imgs) {
+  std::vector<Frame> out;
+  for (size_t i = 0; i < imgs.size(); ++i) {
+    Frame f;
+    char nm[32];
+    std::snprintf(nm, sizeof nm, "%05zu.png", i);
+    f.name = nm;
+    f.image = imgs[i];
+    f.width = imgs[i].cols;
+    f.height = imgs[i].rows;
+    out.push_back(f);
+  }
+  return out;
+}
+
+std::vector<Frame> FramesFromGroundTruth(const GroundTruth& gt) {
+  std::vector<Frame> out;
+  for (size_t i = 0; i < gt.size(); ++i) {
+    Frame f;
+    f.name = gt.names[i];
+    f.image = cv::imread(gt.image_paths[i], cv::IMREAD_COLOR);
+    cv::cvtColor(f.image, f.image, cv::COLOR_BGR2RGB);
+    f.width = f.image.cols;
+    f.height = f.image.rows;
+    out.push_back(f);
+  }
+  return out;
+}
+
+TrajectoryMetrics PoseErrors(const Prediction& p, const GroundTruth& gt, int* registered) {
+  std::vector<Pose> est, ref;
+  *registered = 0;
+  for (size_t i = 0; i < p.frames.size(); ++i) {
+    if (!p.frames[i].registered) continue;
+    ++*registered;
+    est.push_back(p.frames[i].pose);
+    ref.push_back(gt.poses[gt.Find(p.frames[i].name)]);
+  }
+  return EvaluateTrajectory(est, ref, true);
+}
+
+std::string CoreError(const std::vector<Frame>& frames, ClassicalOptions opt = {}) {
+  opt.dense = false;
+  try {
+    RunClassicalCore(frames, opt, nullptr);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+TEST(ClassicalSynthetic, PosesAndDenseDepth) {
+  const auto& sc = test::CachedScene(320, 240, 10);
+  const GroundTruth gt = LoadGroundTruth(test::CachedSceneDir(320, 240, 10));
+  ClassicalOptions opt;
+  ClassicalReport rep;
+  const Prediction p = RunClassicalCore(FramesFromImages(sc.images), opt, &rep);
+  int reg = 0;
+  const auto tm = PoseErrors(p, gt, &reg);
+  EXPECT_EQ(reg, 10);
+  EXPECT_LT(tm.ate_rmse, 0.005 * sc.Extent()) << "ATE " << tm.ate_rmse << " extent " << sc.Extent();
+  EXPECT_LT(std::abs(rep.focal_final - sc.intrinsics.fx) / sc.intrinsics.fx, 0.01) << "focal " << rep.focal_final;
+  std::vector<cv::Mat> pd, gd;
+  for (size_t i = 0; i < p.frames.size(); ++i) {
+    const auto& f = p.frames[i];
+    cv::Mat d(f.points.size(), CV_32F, cv::Scalar(0));
+    for (int y = 0; y < d.rows; ++y)
+      for (int x = 0; x < d.cols; ++x)
+        if (f.confidence.at<float>(y, x) > 0) d.at<float>(y, x) = f.points.at<cv::Vec3f>(y, x)[2];
+    pd.push_back(d);
+    gd.push_back(sc.depth[i]);
+  }
+  const auto dm = EvaluateDepth(pd, gd, false, 1.25);
+  RecordProperty("abs_rel", std::to_string(dm.abs_rel));
+  RecordProperty("coverage", std::to_string(dm.coverage));
+  EXPECT_LT(dm.abs_rel, 0.02);
+  EXPECT_GE(dm.coverage, 0.80);
+}
+
+TEST(ClassicalReal, TempleSparseRing) {
+  DAGE_REQUIRE_SHARED("datasets/templeSparseRing");
+  const GroundTruth gt = LoadGroundTruth(test::SharedDir() + "/datasets/templeSparseRing");
+  ClassicalOptions opt;
+  opt.dense = false;
+  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, nullptr);
+  int reg = 0;
+  const auto tm = PoseErrors(p, gt, &reg);
+  // COLMAP 3.8 on this machine: 13 of 16, 1.85 mm, 0.80 deg (see ../shared/datasets/README.md).
+  EXPECT_GE(reg, 13);
+  EXPECT_LE(tm.ate_rmse, 0.00185) << "ATE " << tm.ate_rmse;
+  EXPECT_LE(tm.rotation_error_mean_deg, 0.8);
+}
+
+TEST(ClassicalReal, SevenScenesFiftyFramesWithGivenIntrinsics) {
+  DAGE_REQUIRE_SHARED("datasets/7scenes-seq");
+  SelectOptions sel;
+  sel.every = 4;
+  sel.with_depth = false;
+  const GroundTruth gt = Load7Scenes(test::SharedDir() + "/datasets/7scenes-seq", sel);
+  ASSERT_EQ(gt.size(), 50u);
+  ClassicalOptions opt;
+  opt.dense = false;
+  opt.known_intrinsics = gt.intrinsics[0];
+  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, nullptr);
+  int reg = 0;
+  const auto tm = PoseErrors(p, gt, &reg);
+  EXPECT_EQ(reg, 50);
+  EXPECT_LT(tm.ate_rmse, 0.05) << "ATE " << tm.ate_rmse;
+}
+
+TEST(ClassicalDegenerate, TooFewFrames) {
+  const auto& sc = test::CachedScene(320, 240, 10);
+  const std::string e = CoreError(FramesFromImages({sc.images[0]}));
+  EXPECT_NE(e.find("at least 2 frames"), std::string::npos) << e;
+}
+
+TEST(ClassicalDegenerate, TexturelessFrames) {
+  std::vector<cv::Mat> imgs;
+  for (int i = 0; i < 4; ++i) imgs.push_back(cv::Mat(240, 320, CV_8UC3, cv::Scalar(90 + i, 90, 90)));
+  const std::string e = CoreError(FramesFromImages(imgs));
+  EXPECT_NE(e.find("texture"), std::string::npos) << e;
+}
+
+TEST(ClassicalDegenerate, IdenticalFrames) {
+  const auto& sc = test::CachedScene(320, 240, 10);
+  const std::string e = CoreError(FramesFromImages({sc.images[2], sc.images[2].clone(), sc.images[2].clone()}));
+  EXPECT_NE(e.find("parallax"), std::string::npos) << e;
+}
+
+TEST(ClassicalDegenerate, PureRotation) {
+  SyntheticOptions o;
+  o.width = 320; o.height = 240; o.focal = 262.5; o.num_frames = 5;
+  o.trajectory = Trajectory::kRotation;
+  const SyntheticScene sc = GenerateSyntheticScene(o);
+  const std::string e = CoreError(FramesFromImages(sc.images));
+  EXPECT_NE(e.find("parallax"), std::string::npos) << e;
+}
+
+TEST(ClassicalDegenerate, TwoDisjointScenesKeepOneAndNameTheRest) {
+  const auto& a = test::CachedScene(320, 240, 10);
+  SyntheticOptions o;
+  o.width = 320; o.height = 240; o.focal = 262.5; o.num_frames = 4; o.seed = 99;
+  const SyntheticScene b = GenerateSyntheticScene(o);
+  std::vector<cv::Mat> imgs(a.images.begin(), a.images.begin() + 6);
+  imgs.insert(imgs.end(), b.images.begin(), b.images.end());
+  ClassicalOptions opt;
+  opt.dense = false;
+  ClassicalReport rep;
+  const Prediction p = RunClassicalCore(FramesFromImages(imgs), opt, &rep);
+  EXPECT_EQ(rep.registered, 6);
+  ASSERT_EQ(rep.unregistered.size(), 4u);
+  EXPECT_EQ(rep.unregistered[0], "00006.png");
+  for (int i = 6; i < 10; ++i) EXPECT_FALSE(p.frames[i].registered);
+}
