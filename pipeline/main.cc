@@ -75,9 +75,13 @@ void AddReconstructOptions(CLI::App* c, Flags& f, bool with_input) {
   c->add_option("--min-inliers", f.p.classical.matching.min_inliers, "Verified inliers needed to keep an image pair");
   c->add_option("--matching", f.p.classical.matching.mode, "auto | exhaustive | sequential")->check(CLI::IsMember({"auto", "exhaustive", "sequential"}));
   c->add_option("--window", f.p.classical.matching.sequential_window, "Sequential matching window (frames)");
-  c->add_flag("--refine-principal-point", f.p.classical.mapper.refine_principal_point, "Refine cx, cy in the final bundle adjustment");
+  c->add_flag("--fixed-principal-point{false}", f.p.classical.mapper.refine_principal_point, "Keep cx, cy at the image centre (default: refined in the final bundle adjustment)");
   c->add_flag("--sparse-only", f.sparse_only, "Classical core: skip PatchMatch stereo");
   c->add_option("--mvs-scale", f.p.classical.mvs.scale, "Depth-map resolution as a fraction of the input");
+  c->add_option("--mvs-min-views", f.p.classical.mvs.geom_min_consistent, "PatchMatch: other views that must agree on a depth");
+  c->add_option("--mvs-rel-depth", f.p.classical.mvs.geom_max_rel_depth, "PatchMatch: relative depth agreement for the consistency vote");
+  c->add_option("--mvs-top-k", f.p.classical.mvs.top_k_sources, "PatchMatch: cost = mean of the k best sources");
+  c->add_option("--mvs-max-cost", f.p.classical.mvs.ncc_cost_max, "PatchMatch: largest 1 - NCC kept");
   c->add_option("--mvs-iterations", f.p.classical.mvs.iterations, "PatchMatch iterations");
   c->add_option("--weights", f.p.dage.weights, "DAGE checkpoint (.safetensors)");
   c->add_option("--config", f.p.dage.config, "DAGE configuration JSON");
@@ -139,6 +143,7 @@ int main(int argc, char** argv) {
   syn->add_option("--width", so.width, "Width in pixels");
   syn->add_option("--height", so.height, "Height in pixels");
   syn->add_option("--seed", so.seed, "Random seed");
+  syn->add_option("--focal", so.focal, "Focal length in pixels");
   syn->add_option("--trajectory", traj, "orbit | forward | handheld");
   syn->add_flag("--occluding-wall", so.occluding_wall, "Add a free-standing wall in front of the objects");
 

@@ -76,6 +76,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     const SfmCamera& c = cams[cam_of[i]];
     K[i] << c.f, 0, c.cx, 0, c.f, c.cy, 0, 0, 1;
   }
+  const auto t_feat = std::chrono::steady_clock::now();
   const auto pairs_to_match = SelectPairs(feats, opt.matching);
   auto verified = MatchAndVerify(feats, pairs_to_match, K, focal_known, opt.matching);
   spdlog::info("classical: {} of {} pairs verified", verified.size(), pairs_to_match.size());
@@ -88,6 +89,9 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
       cams[0].f = f;
     }
   }
+  const auto t_match = std::chrono::steady_clock::now();
+  spdlog::info("classical: features {:.1f} s, matching {:.1f} s", std::chrono::duration<double>(t_feat - t0).count(),
+               std::chrono::duration<double>(t_match - t_feat).count());
   MapperOptions mo = opt.mapper;
   if (opt.known_intrinsics) {
     mo.refine_focal = false;

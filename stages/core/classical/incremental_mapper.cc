@@ -226,6 +226,75 @@ bool TwoView(const SfmReconstruction& r, const VerifiedPair& p, InitCandidate* o
   return true;
 }
 
+// Registers image i from a verified pair with a registered image j when too few 2D-3D
+// correspondences exist for PnP: rotation and baseline direction from the five-point solver,
+// the baseline length from the few 3D points i does see (median of per-point scales).
+bool RegisterFromPair(SfmReconstruction& r, int i, const std::vector<VerifiedPair>& pairs, const MapperOptions& opt) {
+  struct Try { int j; const VerifiedPair* p; };
+  std::vector<Try> tries;
+  for (const auto& p : pairs) {
+    const int other = p.i == i ? p.j : (p.j == i ? p.i : -1);
+    if (other >= 0 && r.images[other].registered && int(p.matches.size()) >= 2 * opt.min_pnp_inliers) tries.push_back({other, &p});
+  }
+  std::sort(tries.begin(), tries.end(), [](const Try& a, const Try& b) { return a.p->matches.size() > b.p->matches.size(); });
+  for (const auto& tr : tries) {
+    const int j = tr.j;
+    const SfmCamera& ci = r.CameraOf(i);
+    const SfmCamera& cj = r.CameraOf(j);
+    std::vector<cv::Point2d> a, b;  // a: in j, b: in i
+    for (auto [x, y] : tr.p->matches) {
+      const int kj = tr.p->i == j ? x : y, ki = tr.p->i == j ? y : x;
+      const auto& pj = r.keypoints[j][kj];
+      const auto& pi = r.keypoints[i][ki];
+      a.emplace_back((pj.x() - cj.cx) / cj.f, (pj.y() - cj.cy) / cj.f);
+      b.emplace_back((pi.x() - ci.cx) / ci.f, (pi.y() - ci.cy) / ci.f);
+    }
+    cv::Mat mask;
+    const double thr = 2.0 / std::sqrt(ci.f * cj.f);
+    cv::Mat E = cv::findEssentialMat(a, b, cv::Mat::eye(3, 3, CV_64F), cv::RANSAC, 0.9999, thr, mask);
+    if (E.rows != 3 || E.cols != 3) continue;
+    cv::Mat Rm, tm;
+    if (cv::recoverPose(E, a, b, cv::Mat::eye(3, 3, CV_64F), Rm, tm, mask) < 2 * opt.min_pnp_inliers) continue;
+    Eigen::Matrix3d Rrel;
+    Eigen::Vector3d trel;
+    cv::cv2eigen(Rm, Rrel);
+    cv::cv2eigen(tm, trel);
+    // x_i ~ Rrel X_j + s trel for every 3D point i observes.
+    const Eigen::Matrix3d Rj = r.images[j].q.toRotationMatrix();
+    std::vector<double> scales;
+    std::vector<std::pair<Eigen::Vector3d, Eigen::Vector2d>> corr;
+    for (int k = 0; k < int(r.images[i].kp_track.size()); ++k) {
+      const int tk = r.images[i].kp_track[k];
+      if (tk < 0 || !r.tracks[tk].triangulated) continue;
+      const Eigen::Vector3d Xj = Rj * r.tracks[tk].X + r.images[j].t;
+      const Eigen::Vector2d& kp = r.keypoints[i][k];
+      const Eigen::Vector3d x((kp.x() - ci.cx) / ci.f, (kp.y() - ci.cy) / ci.f, 1.0);
+      const Eigen::Vector3d xt = x.cross(trel), xr = x.cross(Rrel * Xj);
+      if (xt.squaredNorm() < 1e-12) continue;
+      const double sc = -xr.dot(xt) / xt.squaredNorm();
+      if (sc > 0) scales.push_back(sc);
+      corr.push_back({r.tracks[tk].X, kp});
+    }
+    if (scales.size() < 3) continue;
+    std::nth_element(scales.begin(), scales.begin() + scales.size() / 2, scales.end());
+    const double s = scales[scales.size() / 2];
+    const Eigen::Matrix3d Ri = Rrel * Rj;
+    const Eigen::Vector3d ti = Rrel * r.images[j].t + s * trel;
+    int agree = 0;
+    for (const auto& [X, kp] : corr) {
+      const Eigen::Vector3d xc = Ri * X + ti;
+      if (xc.z() <= 0) continue;
+      agree += (Eigen::Vector2d(ci.f * xc.x() / xc.z() + ci.cx, ci.f * xc.y() / xc.z() + ci.cy) - kp).norm() <= opt.pnp_error_px;
+    }
+    if (agree < 3 || agree * 2 < int(corr.size())) continue;
+    r.images[i].q = Eigen::Quaterniond(Ri);
+    r.images[i].t = ti;
+    r.images[i].registered = true;
+    return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
@@ -305,6 +374,41 @@ SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, 
       if (c >= opt.min_pnp_inliers) cand.emplace_back(-c, i);
     }
     if (cand.empty()) {
+      // Last resort before giving up: register from a strong pair with a registered image.
+      bool rescued = false;
+      for (int i = 0; i < n && !rescued; ++i) {
+        if (r.images[i].registered || failures[i] >= 3) continue;
+        if (RegisterFromPair(r, i, pairs, opt)) {
+          spdlog::info("mapper: registered {} from a two-view relative pose", names[i]);
+          rescued = true;
+          prog.Tick();
+        } else {
+          failures[i] = 3;
+        }
+      }
+      if (rescued) {
+        Retriangulate(r, opt);
+        BundleAdjust(r, bo);
+        FilterObservations(r, opt);
+        Retriangulate(r, opt);
+        // A rescued image must end up supported by enough points, else it is taken out again.
+        std::vector<int> support(n, 0);
+        for (const auto& tr : r.tracks)
+          if (tr.triangulated)
+            for (const auto& o : tr.observations) support[o.frame]++;
+        for (int i = 0; i < n; ++i) {
+          if (!r.images[i].registered || support[i] >= opt.min_pnp_inliers) continue;
+          spdlog::info("mapper: {} has only {} supporting points; unregistered", names[i], support[i]);
+          r.images[i].registered = false;
+          for (auto& tr : r.tracks) {
+            auto& ob = tr.observations;
+            ob.erase(std::remove_if(ob.begin(), ob.end(), [&](const TrackElement& e) { return e.frame == i; }), ob.end());
+            if (tr.triangulated && ob.size() < 2) { tr.triangulated = false; ob.clear(); }
+          }
+          failures[i] = 3;
+        }
+        continue;
+      }
       for (int i = 0; i < n; ++i) {
         if (r.images[i].registered) continue;
         int c = 0;
@@ -383,8 +487,25 @@ SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, 
   // Final global adjustment (principal point too when asked), filtering, re-triangulation.
   for (int round = 0; round < 2; ++round) {
     bo.max_iterations = opt.ba_max_iterations * 2;
-    bo.refine_principal_point = opt.refine_principal_point && round == 1;
+    bo.refine_principal_point = opt.refine_principal_point && opt.refine_focal && round == 1 &&
+                                r.NumRegistered() >= opt.principal_point_min_images;
+    const SfmReconstruction saved = bo.refine_principal_point ? r : SfmReconstruction();
     BundleAdjust(r, bo);
+    if (bo.refine_principal_point) {
+      // The principal point is weakly observable: keep it only when it stays plausible.
+      bool plausible = true;
+      for (size_t c = 0; c < r.cameras.size(); ++c) {
+        const double dx = std::abs(r.cameras[c].cx - saved.cameras[c].cx), dy = std::abs(r.cameras[c].cy - saved.cameras[c].cy);
+        const double side = 2.0 * std::max(saved.cameras[c].cx, saved.cameras[c].cy);
+        plausible &= dx < opt.principal_point_max_shift * side && dy < opt.principal_point_max_shift * side;
+      }
+      if (!plausible) {
+        spdlog::info("mapper: refined principal point implausible; kept at the image centre");
+        r = saved;
+        bo.refine_principal_point = false;
+        BundleAdjust(r, bo);
+      }
+    }
     FilterObservations(r, opt);
     Retriangulate(r, opt);
   }

@@ -36,7 +36,9 @@ struct MapperOptions {
   int ba_max_iterations = 50;          // Ceres iterations per global bundle adjustment
   double huber_px = 1.0;               // Huber loss scale, pixels
   bool refine_focal = true;            // refine the shared focal (off when intrinsics are given)
-  bool refine_principal_point = false; // refine cx, cy in the last bundle adjustment
+  bool refine_principal_point = true;  // refine cx, cy in the last bundle adjustment (focal not given)
+  int principal_point_min_images = 8;  // ...only with at least this many registered images
+  double principal_point_max_shift = 0.1;  // ...and reverted when it moves more than this fraction of the image
   int min_track_length = 2;            // observations per kept 3D point
 };
 
@@ -54,7 +56,7 @@ struct PatchMatchOptions {
   double min_tri_angle_deg = 1.0;     // sources below this angle with the reference are not used
   double geom_max_reproj_px = 1.5;    // geometric consistency: forward-backward reprojection error
   double geom_max_rel_depth = 0.01;   // geometric consistency: relative depth difference
-  int geom_min_consistent = 2;        // views that must agree for a pixel to stay
+  int geom_min_consistent = 1;        // other views that must agree for a pixel to stay
   uint32_t seed = 1;                  // random initialisation seed (results are deterministic)
 };
 
