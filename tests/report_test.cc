@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -17,16 +19,22 @@ using namespace dage;
 namespace fs = std::filesystem;
 
 namespace {
-// One reconstructed workspace for the tests in this file.
+// One reconstructed workspace shared by the tests of this file (each runs as its own process
+// under ctest): built aside and renamed into place, reused when already there.
 const std::string& Workspace() {
   static std::string ws;
   if (ws.empty()) {
-    static test::TempDir dir("evalws");
-    ws = dir / "ws";
-    const std::string scene = test::CachedSceneDir(320, 240, 10);
-    std::string out;
-    const int rc = test::RunDage("reconstruct " + scene + "/images -o " + ws + " --mvs-iterations 3 --mesh none --gt " + scene, &out);
-    EXPECT_EQ(rc, 0) << out;
+    ws = (fs::path(DAGE_TEST_TMP_DIR) / "evalws-v3").string();
+    if (!fs::exists(ws + "/eval/summary.json")) {
+      const std::string tmp = ws + ".tmp-" + std::to_string(::getpid());
+      const std::string scene = test::CachedSceneDir(320, 240, 10);
+      std::string out;
+      const int rc = test::RunDage("reconstruct " + scene + "/images -o " + tmp + " --mvs-iterations 3 --mesh none --gt " + scene, &out);
+      EXPECT_EQ(rc, 0) << out;
+      std::error_code ec;
+      fs::rename(tmp, ws, ec);
+      if (ec) fs::remove_all(tmp, ec);
+    }
   }
   return ws;
 }

@@ -12,7 +12,7 @@ namespace dage::test {
 namespace fs = std::filesystem;
 
 TempDir::TempDir(const std::string& tag) {
-  const fs::path base = fs::temp_directory_path() / "dage-tests";
+  const fs::path base = fs::path(DAGE_TEST_TMP_DIR);
   fs::create_directories(base);
   static int counter = 0;
   path_ = (base / (tag + "-" + std::to_string(::getpid()) + "-" + std::to_string(counter++))).string();
@@ -48,7 +48,7 @@ const SyntheticScene& CachedScene(int w, int h, int n, Trajectory t) {
 
 std::string CachedSceneDir(int w, int h, int n, Trajectory t) {
   // Shared between the test processes ctest runs in parallel: written aside, then renamed.
-  const std::string dir = (fs::temp_directory_path() / "dage-tests" / ("scene-v2-" + SceneKey(w, h, n, t))).string();
+  const std::string dir = (fs::path(DAGE_TEST_TMP_DIR) / ("scene-v2-" + SceneKey(w, h, n, t))).string();
   if (!fs::exists(dir + "/cameras.json")) {
     const std::string tmp = dir + ".tmp-" + std::to_string(::getpid());
     WriteSyntheticScene(CachedScene(w, h, n, t), tmp);

@@ -52,7 +52,7 @@ struct PatchMatchOptions {
   double sigma_color = 0.2;           // bilateral weight: intensity sigma (intensities in [0,1])
   double sigma_spatial = 3.0;         // bilateral weight: spatial sigma, pixels
   double ncc_cost_max = 0.6;          // pixels whose best cost (1 - NCC) exceeds this are invalid
-  int top_k_sources = 3;              // cost = mean of the k best source costs
+  int top_k_sources = 2;              // cost = mean of the k best source costs (robust to occlusion)
   double min_tri_angle_deg = 1.0;     // sources below this angle with the reference are not used
   double geom_max_reproj_px = 1.5;    // geometric consistency: forward-backward reprojection error
   double geom_max_rel_depth = 0.01;   // geometric consistency: relative depth difference
