@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "datasets/loaders.h"
+#include "pipeline/progress.h"
 #include "scene/atomic_file.h"
 #include "scene/error.h"
 #include "scene/json_utils.h"
@@ -28,7 +29,6 @@ namespace fs = std::filesystem;
 const std::vector<std::string> kStageOrder = {"ingest", "core", "refine", "fuse", "mesh", "export", "eval"};
 
 namespace {
-std::atomic<bool> g_interrupt{false};
 
 int StageIndex(const std::string& s) {
   for (size_t i = 0; i < kStageOrder.size(); ++i)
@@ -88,8 +88,8 @@ void WriteJson(const std::string& path, const nlohmann::json& j) { WriteFileAtom
 
 }  // namespace
 
-bool InterruptRequested() { return g_interrupt; }
-void RequestInterrupt() { g_interrupt = true; }
+bool InterruptRequested() { return Progress::InterruptRequested(); }
+void RequestInterrupt() { Progress::RequestInterrupt(); }
 
 nlohmann::json StageParams(const std::string& stage, const PipelineOptions& o) {
   nlohmann::json j;

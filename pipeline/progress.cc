@@ -4,13 +4,22 @@
 
 #include <cstdio>
 
+#include "scene/error.h"
+
 namespace dage {
 namespace {
 std::atomic<bool> g_enabled{false};
 bool IsTty() { return ::isatty(2) == 1; }
 }  // namespace
 
+std::atomic<bool> g_interrupt{false};
+
 void Progress::SetEnabled(bool on) { g_enabled = on; }
+void Progress::RequestInterrupt() { g_interrupt = true; }
+bool Progress::InterruptRequested() { return g_interrupt; }
+void Progress::ThrowIfInterrupted(const std::string& where) {
+  if (g_interrupt) throw Error("interrupted during " + where + "; finished stages are kept, re-run the same command to resume");
+}
 
 Progress::Progress(std::string label, int total) : label_(std::move(label)), total_(total) {
   start_ = last_print_ = std::chrono::steady_clock::now();

@@ -118,3 +118,36 @@ TEST(Cli, HelpAndVersion) {
   EXPECT_EQ(test::RunDage("fuse --help", &out), 0);
   EXPECT_NE(out.find("--conf"), std::string::npos);
 }
+
+TEST(Workspace, SigintStopsAtAFrameBoundaryWithAResumeHint) {
+  test::TempDir t("ws");
+  const std::string ws = t / "ws";
+  std::string out;
+  ASSERT_EQ(test::RunDage("reconstruct " + Images() + " -o " + ws + " --until ingest", &out), 0) << out;
+  int pipefd[2];
+  ASSERT_EQ(pipe(pipefd), 0);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    dup2(pipefd[1], 2);
+    close(pipefd[0]);
+    execl(test::DageBinary().c_str(), "dage", "reconstruct", Images().c_str(), "-o", ws.c_str(), "--until", "core", (char*)nullptr);
+    _exit(127);
+  }
+  close(pipefd[1]);
+  for (int i = 0; i < 600 && !fs::exists(ws + "/core.partial"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  kill(pid, SIGINT);
+  std::string err;
+  char buf[4096];
+  ssize_t n;
+  while ((n = read(pipefd[0], buf, sizeof buf)) > 0) err.append(buf, size_t(n));
+  close(pipefd[0]);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status)) << "dage died from the signal instead of stopping cleanly";
+  EXPECT_NE(WEXITSTATUS(status), 0);
+  EXPECT_NE(err.find("re-run the same command"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(ws + "/core/prediction.json"));
+  ASSERT_EQ(test::RunDage("reconstruct " + Images() + " -o " + ws + " --until core --sparse-only", &out), 0) << out;
+  EXPECT_NE(out.find("ingest  up-to-date"), std::string::npos) << out;
+}

@@ -116,6 +116,7 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
   Progress prog("fuse", n);
   for (int i = 0; i < n; ++i) {
     auto& f = pred.frames[i];
+    Progress::ThrowIfInterrupted("fusion");
     if (keep[i].empty()) { prog.Tick(); continue; }
     const auto nbs = neighbours(i);
     PointCloud& pc = per_frame[i];

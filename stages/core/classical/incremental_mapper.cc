@@ -364,6 +364,7 @@ SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, 
   std::vector<int> failures(n, 0);
   int since_global = 0;
   while (true) {
+    Progress::ThrowIfInterrupted("structure from motion");
     // Next best image: the most 2D-3D correspondences.
     std::vector<std::pair<int, int>> cand;
     for (int i = 0; i < n; ++i) {

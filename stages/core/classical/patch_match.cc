@@ -338,6 +338,7 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
   Progress prog("mvs", pred.NumRegistered());
   for (int r = 0; r < n; ++r) {
     if (!pred.frames[r].registered) continue;
+    Progress::ThrowIfInterrupted("PatchMatch stereo (frame " + pred.frames[r].name + ")");
     const auto srcs = SelectSourceFrames(pred, r, opt.num_sources, opt.min_tri_angle_deg);
     maps[r].sources = srcs;
     if (srcs.empty()) {
