@@ -5,4 +5,4 @@ target_link_libraries(dage_pipeline PUBLIC dage_scene dage_progress dage_dataset
   PRIVATE spdlog::spdlog OpenMP::OpenMP_CXX)
 add_executable(dage main.cc)
 set_target_properties(dage PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
-target_link_libraries(dage PRIVATE dage_pipeline CLI11::CLI11 spdlog::spdlog OpenMP::OpenMP_CXX)
+target_link_libraries(dage PRIVATE dage_pipeline CLI11::CLI11 spdlog::spdlog OpenMP::OpenMP_CXX Ceres::ceres)

@@ -4,6 +4,8 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <glog/logging.h>
+
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <cstdio>
@@ -170,6 +172,10 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
+  // Ceres logs through glog: quiet unless -vv (its warnings are about recoverable solver steps).
+  FLAGS_minloglevel = f.verbose >= 2 ? 0 : 2;
+  FLAGS_logtostderr = true;
+  google::InitGoogleLogging(argv[0]);
   spdlog::set_default_logger(spdlog::stderr_color_mt("dage"));
   spdlog::set_pattern("%^%l%$: %v");
   spdlog::set_level(f.verbose >= 2 ? spdlog::level::debug : f.verbose == 1 ? spdlog::level::info : spdlog::level::warn);

@@ -105,7 +105,7 @@ TEST(ClassicalReal, TempleSparseRing) {
   int reg = 0;
   const auto tm = PoseErrors(p, gt, &reg);
   // COLMAP 3.8 on this machine: 13 of 16, 1.85 mm, 0.80 deg (see ../shared/datasets/README.md).
-  EXPECT_GE(reg, 13);
+  EXPECT_GE(reg, 15);
   EXPECT_LE(tm.ate_rmse, 0.00185) << "ATE " << tm.ate_rmse;
   EXPECT_LE(tm.rotation_error_mean_deg, 0.8);
 }
