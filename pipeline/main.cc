@@ -101,6 +101,7 @@ void AddReconstructOptions(CLI::App* c, Flags& f, bool with_input) {
   c->add_option("--voxel", f.p.fuse.voxel_size_rel, "Fuse: voxel size as a fraction of the extent");
   c->add_option("--mesh", f.p.mesh.method, "poisson | advancing-front | scale-space | grid | none")
       ->check(CLI::IsMember({"poisson", "advancing-front", "scale-space", "grid", "none"}));
+  c->add_flag("--obj", f.p.mesh.obj, "Mesh: also write mesh.obj");
   c->add_option("--format", f.p.exporter.formats, "Export formats: colmap-bin,colmap-txt,dense,ply,bundler,glb");
   c->add_option("--camera-model", f.p.exporter.camera_model, "COLMAP camera model")
       ->check(CLI::IsMember({"SIMPLE_PINHOLE", "PINHOLE", "SIMPLE_RADIAL", "RADIAL", "OPENCV"}));

@@ -235,6 +235,7 @@ std::vector<StageOutcome> RunPipeline(const PipelineOptions& opt) {
             mesh = ReconstructSurface(cloud, opt.mesh, &mr);
           }
           WritePly(dir + "/mesh.ply", mesh);
+          if (opt.mesh.obj) WriteObj(dir + "/mesh.obj", mesh);
           WriteJson(dir + "/report.json", {{"method", opt.mesh.method}, {"vertices", mesh.vertices.size()}, {"faces", mesh.faces.size()},
                                            {"faces_removed_far", mr.faces_removed_far}, {"faces_removed_long", mr.faces_removed_long},
                                            {"components_removed", mr.components_removed}, {"spacing", mr.spacing}});

@@ -205,6 +205,19 @@ TriangleMesh ReadPlyMesh(const std::string& path) {
   return m;
 }
 
+void WriteObj(const std::string& path, const TriangleMesh& m) {
+  std::ostringstream o;
+  o << "# written by dage\n";
+  const bool c = m.colors.size() == m.vertices.size() && !m.colors.empty();
+  for (size_t i = 0; i < m.vertices.size(); ++i) {
+    o << "v " << m.vertices[i].x() << ' ' << m.vertices[i].y() << ' ' << m.vertices[i].z();
+    if (c) o << ' ' << m.colors[i][0] / 255.0 << ' ' << m.colors[i][1] / 255.0 << ' ' << m.colors[i][2] / 255.0;
+    o << '\n';
+  }
+  for (const auto& f : m.faces) o << "f " << f[0] + 1 << ' ' << f[1] + 1 << ' ' << f[2] + 1 << '\n';
+  WriteFileAtomically(path, o.str());
+}
+
 PointCloud ReadPlyCloud(const std::string& path) {
   TriangleMesh m = ReadPlyMesh(path);
   PointCloud c;

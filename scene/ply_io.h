@@ -14,5 +14,7 @@ void WritePly(const std::string& path, const TriangleMesh& mesh, bool ascii = fa
 // Reads vertices (x y z, optional nx ny nz, red green blue, confidence) and faces if any.
 TriangleMesh ReadPlyMesh(const std::string& path);
 PointCloud ReadPlyCloud(const std::string& path);
+// Wavefront OBJ of a mesh (vertex colours as the common "v x y z r g b" extension).
+void WriteObj(const std::string& path, const TriangleMesh& mesh);
 
 }  // namespace dage

@@ -4,7 +4,11 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <regex>
+
+#include <tiny_gltf.h>
 
 #include "export/colmap_model.h"
 #include "fusion/alignment.h"
@@ -250,4 +254,55 @@ TEST(ColmapReaders, RejectBadFiles) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("missing image 4242"), std::string::npos) << e.what();
   }
+}
+
+TEST(OtherFormats, BundlerGlbAndPlyFromAPrediction) {
+  const auto& sc = test::CachedScene(320, 240, 10);
+  const Prediction pred = test::PredictionFromScene(sc);
+  const auto frames = FramesOf(sc);
+  test::TempDir t("formats");
+  // Frames as ingest stores them, for the Bundler image copies.
+  fs::create_directories(t / "frames");
+  for (size_t i = 0; i < frames.size(); ++i) {
+    char nm[32];
+    std::snprintf(nm, sizeof nm, "%05zu.png", i);
+    cv::Mat bgr;
+    cv::cvtColor(frames[i].image, bgr, cv::COLOR_RGB2BGR);
+    cv::imwrite(t / ("frames/" + std::string(nm)), bgr);
+  }
+  PointCloud cloud;
+  for (int k = 0; k < 1000; ++k) {
+    cloud.points.push_back(sc.surface.points[k * 7]);
+    cloud.colors.push_back({10, 20, 30});
+  }
+  WritePly(t / "cloud.ply", cloud);
+  ExportOptions opt;
+  opt.formats = "bundler,glb,ply,colmap-txt";
+  opt.max_points = 2000;
+  opt.voxel_rel = 0.01;
+  RunExport(t / "frames", frames, pred, t / "cloud.ply", "", t / "out", opt);
+  // Bundler: header counts match the COLMAP model written alongside.
+  std::ifstream b(t / "out/bundler/bundle.out");
+  std::string header;
+  std::getline(b, header);
+  EXPECT_EQ(header, "# Bundle file v0.3");
+  size_t ncam = 0, npts = 0;
+  b >> ncam >> npts;
+  EXPECT_EQ(ncam, 10u);
+  const ColmapModel m = ReadColmapText(t / "out/sparse_txt/0");
+  EXPECT_EQ(npts, m.points.size());
+  EXPECT_GT(npts, 100u);
+  EXPECT_TRUE(fs::exists(t / "out/bundler/images/00003.png"));
+  // glTF binary: loads with tinygltf, holds the cloud and the camera frusta.
+  tinygltf::Model model;
+  tinygltf::TinyGLTF loader;
+  std::string err, warn;
+  ASSERT_TRUE(loader.LoadBinaryFromFile(&model, &err, &warn, t / "out/scene.glb")) << err;
+  ASSERT_EQ(model.meshes.size(), 2u);
+  EXPECT_EQ(model.meshes[0].primitives[0].mode, TINYGLTF_MODE_POINTS);
+  EXPECT_EQ(model.accessors[model.meshes[0].primitives[0].attributes.at("POSITION")].count, 1000u);
+  EXPECT_EQ(model.meshes[1].primitives[0].mode, TINYGLTF_MODE_LINE);
+  // PLY for MeshLab: the cloud and the sparse points.
+  EXPECT_EQ(ReadPlyCloud(t / "out/model.ply").size(), 1000u);
+  EXPECT_EQ(ReadPlyCloud(t / "out/sparse.ply").size(), m.points.size());
 }

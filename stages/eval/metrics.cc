@@ -127,29 +127,31 @@ PointmapMetrics EvaluatePointmaps(const std::vector<cv::Mat>& pred, const std::v
         G.emplace_back(gv[0], gv[1], gv[2]);
       }
     if (P.empty()) continue;
-    // Scale (and z shift) minimising sum |s p + t e_z - g| / |g| by weighted least squares.
-    double s = 1, tz = 0;
+    // Scale (and, as MoGe's affine-invariant protocol, a 3D shift) minimising
+    // sum w |s p + t - g|^2 with w = 1/|g| (relative error weighting).
+    double s = 1;
+    Eigen::Vector3d tshift = Eigen::Vector3d::Zero();
     {
-      double spp = 0, spg = 0, sp = 0, sg = 0, sw = 0;
+      double sw = 0;
+      Eigen::Vector3d pm = Eigen::Vector3d::Zero(), gm = Eigen::Vector3d::Zero();
+      std::vector<double> w(P.size());
       for (size_t i = 0; i < P.size(); ++i) {
-        const double w = 1.0 / std::max(1e-9, G[i].norm());
-        spp += w * P[i].squaredNorm();
-        spg += w * P[i].dot(G[i]);
-        sp += w * P[i].z();
-        sg += w * G[i].z();
-        sw += w;
+        w[i] = 1.0 / std::max(1e-9, G[i].norm());
+        sw += w[i];
+        pm += w[i] * P[i];
+        gm += w[i] * G[i];
       }
-      if (with_shift) {
-        const double den = spp * sw - sp * sp;
-        s = den != 0 ? (spg * sw - sp * sg) / den : 1.0;
-        tz = (sg - s * sp) / sw;
-      } else {
-        s = spp > 0 ? spg / spp : 1.0;
+      if (!with_shift) { pm.setZero(); gm.setZero(); } else { pm /= sw; gm /= sw; }
+      double num = 0, den = 0;
+      for (size_t i = 0; i < P.size(); ++i) {
+        num += w[i] * (P[i] - pm).dot(G[i] - gm);
+        den += w[i] * (P[i] - pm).squaredNorm();
       }
+      s = den > 0 ? num / den : 1.0;
+      if (with_shift) tshift = gm - s * pm;
     }
     for (size_t i = 0; i < P.size(); ++i) {
-      Eigen::Vector3d q = s * P[i];
-      q.z() += tz;
+      const Eigen::Vector3d q = s * P[i] + tshift;
       const double r = (q - G[i]).norm() / G[i].norm();
       rel_sum += r;
       good += r < threshold;

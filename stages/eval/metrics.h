@@ -36,7 +36,7 @@ struct PointmapMetrics {
   double rel = 0, delta = 0;
   size_t pixels = 0;
 };
-// MoGe-style Rel^p and delta^p of CV_32FC3 pointmaps with a per-frame scale (or scale + z-shift).
+// MoGe-style Rel^p and delta^p of CV_32FC3 pointmaps with a per-frame scale (or scale + 3D shift).
 PointmapMetrics EvaluatePointmaps(const std::vector<cv::Mat>& pred, const std::vector<cv::Mat>& gt, bool with_shift, double threshold);
 
 struct CloudMetrics {

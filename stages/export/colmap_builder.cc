@@ -1,6 +1,7 @@
 // BuildColmapModel: a COLMAP sparse model from a Prediction, with multi-view tracks.
 #include <Eigen/Geometry>
 #include <cmath>
+#include <unordered_set>
 
 #include "scene/error.h"
 #include "stages/export/export_stage.h"
@@ -96,6 +97,15 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
     for (const auto& f : pred.frames)
       if (f.registered && !f.points.empty()) valid_total += size_t(cv::countNonZero(f.confidence > 0));
     const int stride = std::max(1, int(std::ceil(std::sqrt(double(valid_total) / std::max(1, opt.max_points)))));
+    // Optional voxel subsampling: one 3D point per occupied voxel (size relative to the extent).
+    double voxel = 0;
+    if (opt.voxel_rel > 0) {
+      Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e30), hi = -lo;
+      for (const auto& f : pred.frames)
+        if (f.registered) { lo = lo.cwiseMin(f.pose.t); hi = hi.cwiseMax(f.pose.t); }
+      voxel = opt.voxel_rel * std::max(1e-9, (hi - lo).norm());
+    }
+    std::unordered_set<uint64_t> used_voxels;
     for (int i = 0; i < n; ++i) {
       const auto& f = pred.frames[i];
       if (!image_id[i] || f.points.empty()) continue;
@@ -105,6 +115,11 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
           const cv::Vec3f pc = f.points.at<cv::Vec3f>(y, x);
           if (!Valid(pc) || !(f.confidence.at<float>(y, x) > 0)) continue;
           const Eigen::Vector3d Xw = f.pose.CameraToWorld(Eigen::Vector3d(pc[0], pc[1], pc[2]));
+          if (voxel > 0) {
+            const Eigen::Vector3d c = (Xw / voxel).array().floor();
+            const uint64_t key = (uint64_t(int64_t(c.x()) & 0x1fffff) << 42) | (uint64_t(int64_t(c.y()) & 0x1fffff) << 21) | uint64_t(int64_t(c.z()) & 0x1fffff);
+            if (!used_voxels.insert(key).second) continue;
+          }
           std::vector<std::pair<int, Eigen::Vector2d>> obs;
           obs.push_back({i, Eigen::Vector2d((x + 0.5) * sx, (y + 0.5) * sy)});
           for (int j = 0; j < n; ++j) {

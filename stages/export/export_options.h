@@ -11,7 +11,7 @@ struct ExportOptions {
   double track_rel_depth = 0.02;           // pointmap tracks: relative depth tolerance of the occlusion test
   bool keep_single_view = false;           // keep points seen by one frame only
   int max_points = 200000;                 // pointmap tracks: at most this many 3D points
-  double voxel_rel = 0.0;                  // voxel subsampling of track points (fraction of extent; 0 = off)
+  double voxel_rel = 0.0;                  // voxel subsampling of track points (fraction of the camera spread; 0 = off)
   bool ascii_ply = false;
 };
 
