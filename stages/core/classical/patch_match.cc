@@ -42,7 +42,6 @@ struct View {
 };
 
 struct SourceGeom {
-  Eigen::Matrix3f KsR;    // K_s R_rel K_r^-1 part is built per hypothesis from these
   Eigen::Matrix3f R;      // relative rotation ref -> src
   Eigen::Vector3f t;      // relative translation ref -> src
   Eigen::Matrix3f Ks;
