@@ -10,7 +10,9 @@ function(dage_test name)
   add_executable(${name} ${name}.cc)
   target_link_libraries(${name} PRIVATE dage_test_util GTest::gtest_main ${ARGN})
   add_dependencies(${name} dage)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+  # One lock per program: its tests share cached scenes/workspaces, so run them one at a time
+  # (different programs still run in parallel).
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900 RESOURCE_LOCK ${name})
 endfunction()
 
 dage_test(scene_test)
