@@ -16,20 +16,6 @@ using namespace dage;
 namespace fs = std::filesystem;
 
 namespace {
-std::vector<Frame> FramesFromImages(const std::vector<cv::Mat>& imgs) {
-  std::vector<Frame> out;
-  for (size_t i = 0; i < imgs.size(); ++i) {
-    Frame f;
-    char nm[32];
-    std::snprintf(nm, sizeof nm, "%05zu.png", i);
-    f.name = nm;
-    f.image = imgs[i];
-    f.width = imgs[i].cols;
-    f.height = imgs[i].rows;
-    out.push_back(f);
-  }
-  return out;
-}
 
 std::vector<Frame> FramesFromGroundTruth(const GroundTruth& gt) {
   std::vector<Frame> out;
@@ -73,7 +59,7 @@ TEST(ClassicalSynthetic, PosesAndDenseDepth) {
   const GroundTruth gt = LoadGroundTruth(test::CachedSceneDir(320, 240, 10));
   ClassicalOptions opt;
   ClassicalReport rep;
-  const Prediction p = RunClassicalCore(FramesFromImages(sc.images), opt, &rep);
+  const Prediction p = RunClassicalCore(test::FramesFromImages(sc.images), opt, &rep);
   int reg = 0;
   const auto tm = PoseErrors(p, gt, &reg);
   EXPECT_EQ(reg, 10);
@@ -129,20 +115,20 @@ TEST(ClassicalReal, SevenScenesFiftyFramesWithGivenIntrinsics) {
 
 TEST(ClassicalDegenerate, TooFewFrames) {
   const auto& sc = test::CachedScene(320, 240, 10);
-  const std::string e = CoreError(FramesFromImages({sc.images[0]}));
+  const std::string e = CoreError(test::FramesFromImages({sc.images[0]}));
   EXPECT_NE(e.find("at least 2 frames"), std::string::npos) << e;
 }
 
 TEST(ClassicalDegenerate, TexturelessFrames) {
   std::vector<cv::Mat> imgs;
   for (int i = 0; i < 4; ++i) imgs.push_back(cv::Mat(240, 320, CV_8UC3, cv::Scalar(90 + i, 90, 90)));
-  const std::string e = CoreError(FramesFromImages(imgs));
+  const std::string e = CoreError(test::FramesFromImages(imgs));
   EXPECT_NE(e.find("texture"), std::string::npos) << e;
 }
 
 TEST(ClassicalDegenerate, IdenticalFrames) {
   const auto& sc = test::CachedScene(320, 240, 10);
-  const std::string e = CoreError(FramesFromImages({sc.images[2], sc.images[2].clone(), sc.images[2].clone()}));
+  const std::string e = CoreError(test::FramesFromImages({sc.images[2], sc.images[2].clone(), sc.images[2].clone()}));
   EXPECT_NE(e.find("parallax"), std::string::npos) << e;
 }
 
@@ -151,7 +137,7 @@ TEST(ClassicalDegenerate, PureRotation) {
   o.width = 320; o.height = 240; o.focal = 262.5; o.num_frames = 5;
   o.trajectory = Trajectory::kRotation;
   const SyntheticScene sc = GenerateSyntheticScene(o);
-  const std::string e = CoreError(FramesFromImages(sc.images));
+  const std::string e = CoreError(test::FramesFromImages(sc.images));
   EXPECT_NE(e.find("parallax"), std::string::npos) << e;
 }
 
@@ -165,7 +151,7 @@ TEST(ClassicalDegenerate, TwoDisjointScenesKeepOneAndNameTheRest) {
   ClassicalOptions opt;
   opt.dense = false;
   ClassicalReport rep;
-  const Prediction p = RunClassicalCore(FramesFromImages(imgs), opt, &rep);
+  const Prediction p = RunClassicalCore(test::FramesFromImages(imgs), opt, &rep);
   EXPECT_EQ(rep.registered, 6);
   ASSERT_EQ(rep.unregistered.size(), 4u);
   EXPECT_EQ(rep.unregistered[0], "00006.png");

@@ -49,20 +49,6 @@ double Field(const std::string& text, const std::string& name) {
   return std::stod(m[1]);
 }
 
-std::vector<Frame> FramesOf(const SyntheticScene& sc) {
-  std::vector<Frame> frames;
-  for (size_t i = 0; i < sc.images.size(); ++i) {
-    Frame f;
-    char nm[32];
-    std::snprintf(nm, sizeof nm, "%05zu.png", i);
-    f.name = nm;
-    f.width = sc.intrinsics.width;
-    f.height = sc.intrinsics.height;
-    f.image = sc.images[i];
-    frames.push_back(f);
-  }
-  return frames;
-}
 }  // namespace
 
 TEST(ColmapExport, ModelAnalyzerAcceptsGroundTruthExport) {
@@ -71,7 +57,7 @@ TEST(ColmapExport, ModelAnalyzerAcceptsGroundTruthExport) {
   const Prediction pred = test::PredictionFromScene(sc);
   ExportOptions opt;
   opt.max_points = 20000;
-  const ColmapModel m = BuildColmapModel(FramesOf(sc), pred, opt);
+  const ColmapModel m = BuildColmapModel(test::FramesOf(sc), pred, opt);
   test::TempDir t("colmap");
   WriteColmapBinary(m, t / "sparse");
   const std::string out = RunShell("colmap model_analyzer --path " + (t / "sparse"));
@@ -87,7 +73,7 @@ TEST(ColmapExport, ConverterRoundTripReproducesOurFiles) {
   const auto& sc = test::CachedScene(320, 240, 10);
   ExportOptions opt;
   opt.max_points = 3000;
-  const ColmapModel m = BuildColmapModel(FramesOf(sc), test::PredictionFromScene(sc), opt);
+  const ColmapModel m = BuildColmapModel(test::FramesOf(sc), test::PredictionFromScene(sc), opt);
   test::TempDir t("colmap");
   WriteColmapText(m, t / "ours_txt");
   WriteColmapBinary(m, t / "ours_bin");
@@ -128,7 +114,7 @@ TEST(ColmapExport, StereoFusionOnOurDenseWorkspace) {
   DAGE_REQUIRE_COLMAP();
   const auto& sc = test::CachedScene(320, 240, 10);
   const Prediction pred = test::PredictionFromScene(sc);
-  const auto frames = FramesOf(sc);
+  const auto frames = test::FramesOf(sc);
   ExportOptions opt;
   opt.max_points = 5000;
   const ColmapModel m = BuildColmapModel(frames, pred, opt);
@@ -156,7 +142,7 @@ TEST(ColmapExport, OcclusionTestRemovesHiddenObservations) {
     ExportOptions opt;
     opt.max_points = 8000;
     opt.track_rel_depth = rel;
-    const ColmapModel m = BuildColmapModel(FramesOf(sc), pred, opt);
+    const ColmapModel m = BuildColmapModel(test::FramesOf(sc), pred, opt);
     size_t hidden = 0, total = 0;
     for (const auto& [id, p] : m.points)
       for (const auto& t : p.track) {
@@ -216,7 +202,7 @@ TEST(ColmapReaders, RejectBadFiles) {
   const auto& sc = test::CachedScene(320, 240, 10);
   ExportOptions opt;
   opt.max_points = 500;
-  const ColmapModel m = BuildColmapModel(FramesOf(sc), test::PredictionFromScene(sc), opt);
+  const ColmapModel m = BuildColmapModel(test::FramesOf(sc), test::PredictionFromScene(sc), opt);
   test::TempDir t("badcolmap");
   WriteColmapBinary(m, t / "bin");
   WriteColmapText(m, t / "txt");
@@ -259,7 +245,7 @@ TEST(ColmapReaders, RejectBadFiles) {
 TEST(OtherFormats, BundlerGlbAndPlyFromAPrediction) {
   const auto& sc = test::CachedScene(320, 240, 10);
   const Prediction pred = test::PredictionFromScene(sc);
-  const auto frames = FramesOf(sc);
+  const auto frames = test::FramesOf(sc);
   test::TempDir t("formats");
   // Frames as ingest stores them, for the Bundler image copies.
   fs::create_directories(t / "frames");

@@ -13,20 +13,6 @@
 using namespace dage;
 
 namespace {
-std::vector<Frame> FramesOf(const SyntheticScene& sc) {
-  std::vector<Frame> frames;
-  for (size_t i = 0; i < sc.images.size(); ++i) {
-    Frame f;
-    char nm[32];
-    std::snprintf(nm, sizeof nm, "%05zu.png", i);
-    f.name = nm;
-    f.width = sc.intrinsics.width;
-    f.height = sc.intrinsics.height;
-    f.image = sc.images[i];
-    frames.push_back(f);
-  }
-  return frames;
-}
 TrajectoryMetrics Errors(const Prediction& p, const SyntheticScene& sc) {
   std::vector<Pose> est;
   for (const auto& f : p.frames) est.push_back(f.pose);
@@ -41,7 +27,7 @@ TEST(Fuse, NoiseFreePredictionsMatchTheSurface) {
   // The GT surface holds what any one camera sees; noise-free maps need no multi-view vote.
   opt.min_consistent_views = 0;
   FuseReport rep;
-  const PointCloud cloud = FusePrediction(FramesOf(sc), p, opt, &rep);
+  const PointCloud cloud = FusePrediction(test::FramesOf(sc), p, opt, &rep);
   ASSERT_GT(cloud.size(), 10000u);
   ASSERT_TRUE(cloud.HasNormals());
   const double ext = sc.Extent();
@@ -61,7 +47,7 @@ TEST(Fuse, PoseNoiseWithIcp) {
   opt.icp = true;
   opt.min_consistent_views = 0;  // misregistered frames disagree before ICP has run
   FuseReport rep;
-  const PointCloud cloud = FusePrediction(FramesOf(sc), p, opt, &rep);
+  const PointCloud cloud = FusePrediction(test::FramesOf(sc), p, opt, &rep);
   const auto m = EvaluateClouds(cloud, sc.surface, 0.005 * ext);
   EXPECT_LT(m.accuracy_mean, 0.01 * ext) << m.accuracy_mean;
   EXPECT_LT(m.completeness_mean, 0.01 * ext) << m.completeness_mean;
@@ -71,7 +57,7 @@ TEST(Mesh, PoissonOfTheFusedCloud) {
   const auto& sc = test::CachedScene(320, 240, 10);
   Prediction p = test::PredictionFromScene(sc);
   FuseOptions fo;
-  const PointCloud cloud = FusePrediction(FramesOf(sc), p, fo, nullptr);
+  const PointCloud cloud = FusePrediction(test::FramesOf(sc), p, fo, nullptr);
   MeshOptions mo;
   MeshReport rep;
   const TriangleMesh mesh = ReconstructSurface(cloud, mo, &rep);
@@ -110,7 +96,7 @@ TEST(Refine, ReducesPoseNoiseFivefold) {
   Prediction p = test::PredictionFromScene(sc, 1.0, 0.02 * ext, 0.002, 11);
   const auto before = Errors(p, sc);
   RefineOptions opt;
-  const RefineReport rep = RefinePrediction(FramesOf(sc), p, opt);
+  const RefineReport rep = RefinePrediction(test::FramesOf(sc), p, opt);
   const auto after = Errors(p, sc);
   EXPECT_LT(rep.rmse_after_px, rep.rmse_before_px);
   EXPECT_LT(after.ate_rmse * 5, before.ate_rmse) << before.ate_rmse << " -> " << after.ate_rmse;
@@ -122,7 +108,7 @@ TEST(Refine, NoiseFreePredictionsBarelyMove) {
   const auto& sc = test::CachedScene(640, 480, 10);
   Prediction p = test::PredictionFromScene(sc);
   RefineOptions opt;
-  RefinePrediction(FramesOf(sc), p, opt);
+  RefinePrediction(test::FramesOf(sc), p, opt);
   double worst = 0;
   for (size_t i = 0; i < p.frames.size(); ++i) worst = std::max(worst, (p.frames[i].pose.t - sc.poses[i].t).norm());
   std::vector<Pose> est;

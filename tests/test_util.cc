@@ -98,6 +98,21 @@ Prediction PredictionFromScene(const SyntheticScene& sc, double rot_deg, double 
   return p;
 }
 
+std::vector<Frame> FramesFromImages(const std::vector<cv::Mat>& imgs) {
+  std::vector<Frame> out;
+  for (size_t i = 0; i < imgs.size(); ++i) {
+    Frame f;
+    char nm[32];
+    std::snprintf(nm, sizeof nm, "%05zu.png", i);
+    f.name = nm;
+    f.image = imgs[i];
+    f.width = imgs[i].cols;
+    f.height = imgs[i].rows;
+    out.push_back(f);
+  }
+  return out;
+}
+
 int RunDage(const std::string& args, std::string* out) {
   const std::string cmd = DageBinary() + " " + args + " 2>&1";
   std::FILE* pipe = ::popen(cmd.c_str(), "r");

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "datasets/synthetic_scene.h"
+#include "scene/frame.h"
 #include "scene/prediction.h"
 
 namespace dage::test {
@@ -47,6 +48,10 @@ std::string CachedSceneDir(int width = 320, int height = 240, int frames = 10, T
 // Gaussian pose noise (rotation in degrees, translation in scene units) and relative depth noise.
 Prediction PredictionFromScene(const SyntheticScene& sc, double rot_noise_deg = 0, double trans_noise = 0, double depth_noise_rel = 0,
                                uint32_t seed = 1);
+
+// Frames named 00000.png, 00001.png, ... holding the given RGB images (as ingest names them).
+std::vector<Frame> FramesFromImages(const std::vector<cv::Mat>& images);
+inline std::vector<Frame> FramesOf(const SyntheticScene& sc) { return FramesFromImages(sc.images); }
 
 // Runs the dage binary with arguments; returns the exit code; output captured into *out.
 int RunDage(const std::string& args, std::string* out = nullptr);
