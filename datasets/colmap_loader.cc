@@ -20,12 +20,12 @@ GroundTruth LoadColmapModel(const std::string& dir, const SelectOptions& sel) {
     Intrinsics in;
     in.width = int(c.width);
     in.height = int(c.height);
-    const bool simple = c.model == "SIMPLE_PINHOLE" || c.model == "SIMPLE_RADIAL" || c.model == "RADIAL";
-    in.fx = c.params[0];
-    in.fy = simple ? c.params[0] : c.params[1];
+    const ColmapPinhole k = ColmapPinholeOf(c);
+    in.fx = k.fx;
+    in.fy = k.fy;
     // COLMAP's principal point is in its pixel convention (pixel centres at +0.5).
-    in.cx = (simple ? c.params[1] : c.params[2]) - 0.5;
-    in.cy = (simple ? c.params[2] : c.params[3]) - 0.5;
+    in.cx = k.cx - 0.5;
+    in.cy = k.cy - 0.5;
     const Eigen::Quaterniond q(im->qvec[0], im->qvec[1], im->qvec[2], im->qvec[3]);
     gt.names.push_back(im->name);
     gt.image_paths.push_back("");

@@ -335,6 +335,12 @@ ColmapModel ReadColmapText(const std::string& dir) {
   return m;
 }
 
+ColmapPinhole ColmapPinholeOf(const ColmapCamera& c) {
+  const bool one_focal = c.model == "SIMPLE_PINHOLE" || c.model == "SIMPLE_RADIAL" || c.model == "RADIAL";
+  if (one_focal) return {c.params[0], c.params[0], c.params[1], c.params[2]};
+  return {c.params[0], c.params[1], c.params[2], c.params[3]};
+}
+
 ColmapModel ReadColmapModel(const std::string& dir) {
   if (fs::exists(dir + "/cameras.bin")) return ReadColmapBinary(dir);
   if (fs::exists(dir + "/cameras.txt")) return ReadColmapText(dir);
@@ -350,9 +356,7 @@ double ColmapMeanReprojectionError(const ColmapModel& m) {
       const auto& cam = m.cameras.at(im.camera_id);
       const Eigen::Quaterniond q(im.qvec[0], im.qvec[1], im.qvec[2], im.qvec[3]);
       const Eigen::Vector3d x = q * Eigen::Vector3d(p.xyz[0], p.xyz[1], p.xyz[2]) + Eigen::Vector3d(im.tvec[0], im.tvec[1], im.tvec[2]);
-      double fx, fy, cx, cy;
-      if (cam.model == "SIMPLE_PINHOLE" || cam.model == "SIMPLE_RADIAL" || cam.model == "RADIAL") { fx = fy = cam.params[0]; cx = cam.params[1]; cy = cam.params[2]; }
-      else { fx = cam.params[0]; fy = cam.params[1]; cx = cam.params[2]; cy = cam.params[3]; }
+      const auto [fx, fy, cx, cy] = ColmapPinholeOf(cam);
       double u = x.x() / x.z(), v = x.y() / x.z();
       double k1 = 0, k2 = 0;
       if (cam.model == "SIMPLE_RADIAL") k1 = cam.params[3];

@@ -66,6 +66,13 @@ ColmapModel ReadColmapBinary(const std::string& dir);
 // Reads binary if cameras.bin exists, else text.
 ColmapModel ReadColmapModel(const std::string& dir);
 
+// Focal lengths and principal point of any supported model (one-focal models repeat f), in
+// COLMAP's pixel convention.
+struct ColmapPinhole {
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+};
+ColmapPinhole ColmapPinholeOf(const ColmapCamera& c);
+
 // Mean reprojection error (pixels) of the model's observations, for checks.
 double ColmapMeanReprojectionError(const ColmapModel& m);
 

@@ -159,9 +159,7 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
       const auto& cam = m.cameras[im.camera_id];
       const Eigen::Quaterniond q(im.qvec[0], im.qvec[1], im.qvec[2], im.qvec[3]);
       const Eigen::Vector3d xc = q * Eigen::Vector3d(p.xyz[0], p.xyz[1], p.xyz[2]) + Eigen::Vector3d(im.tvec[0], im.tvec[1], im.tvec[2]);
-      const bool simple = cam.model == "SIMPLE_PINHOLE" || cam.model == "SIMPLE_RADIAL" || cam.model == "RADIAL";
-      const double fx = cam.params[0], fy = simple ? cam.params[0] : cam.params[1];
-      const double cx = simple ? cam.params[1] : cam.params[2], cy = simple ? cam.params[2] : cam.params[3];
+      const auto [fx, fy, cx, cy] = ColmapPinholeOf(cam);
       const auto& o = im.points2d[t.point2d_idx];
       e += std::hypot(fx * xc.x() / xc.z() + cx - o.x, fy * xc.y() / xc.z() + cy - o.y);
     }

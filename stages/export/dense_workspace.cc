@@ -55,8 +55,7 @@ void WriteDenseWorkspace(const std::string& dir, const std::vector<Frame>& frame
   // COLMAP's MVS reads undistorted PINHOLE cameras: write the sparse model as PINHOLE.
   ColmapModel sparse = model;
   for (auto& [id, c] : sparse.cameras) {
-    const bool simple = c.model == "SIMPLE_PINHOLE" || c.model == "SIMPLE_RADIAL" || c.model == "RADIAL";
-    const double fx = c.params[0], fy = simple ? c.params[0] : c.params[1], cx = simple ? c.params[1] : c.params[2], cy = simple ? c.params[2] : c.params[3];
+    const auto [fx, fy, cx, cy] = ColmapPinholeOf(c);
     c.model = "PINHOLE";
     c.params = {fx, fy, cx, cy};
   }

@@ -33,8 +33,8 @@ void WriteBundler(const std::string& dir, const ColmapModel& m) {
     const int k = int(index.size());
     index[id] = k;
     const auto& cam = m.cameras.at(im.camera_id);
-    const bool simple = cam.model == "SIMPLE_PINHOLE" || cam.model == "SIMPLE_RADIAL" || cam.model == "RADIAL";
-    const double f = simple ? cam.params[0] : 0.5 * (cam.params[0] + cam.params[1]);
+    const ColmapPinhole pin = ColmapPinholeOf(cam);
+    const double f = 0.5 * (pin.fx + pin.fy);
     b << f << " 0 0\n";
     Eigen::Matrix3d R = Eigen::Quaterniond(im.qvec[0], im.qvec[1], im.qvec[2], im.qvec[3]).toRotationMatrix();
     Eigen::Vector3d t(im.tvec[0], im.tvec[1], im.tvec[2]);
