@@ -28,6 +28,10 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(Threads REQUIRED)
+if(DAGE_WITH_TORCH)
+  # At top level: its imported targets are directory-scoped and used by several folders.
+  find_package(Torch REQUIRED)
+endif()
 
 set(DAGE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Read-only reference material (datasets, golden tensors)")
 add_compile_definitions(DAGE_VERSION="${PROJECT_VERSION}")
