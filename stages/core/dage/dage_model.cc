@@ -86,7 +86,7 @@ DageModel::DageModel(const NetConfig& c, std::unique_ptr<ParamStore> params) : c
 }
 
 DageOutputs DageModel::Run(const at::Tensor& lr_u8, const at::Tensor& hr_u8, int hr_num_tokens, TensorDump* dump,
-                           const std::function<void(int, int)>& on_frame, StageTimes* times) const {
+                           const std::function<void(int, int)>& on_frame, StageTimes* times, const RunOptions& run) const {
   c10::InferenceMode guard;
   StageTimes local_times;
   StageTimes& tm = times ? *times : local_times;
@@ -158,8 +158,9 @@ DageOutputs DageModel::Run(const at::Tensor& lr_u8, const at::Tensor& hr_u8, int
     const at::Tensor features = at::stack(maps, 1).sum(1);  // (1, C, rows, cols)
     cls_all.push_back(cls);
     const at::Tensor hr_tokens = features.flatten(2).transpose(1, 2);
-    const at::Tensor adapter_out = (*adapter_)(hr_tokens, lr_hidden.slice(0, f, f + 1), apos);
-    const at::Tensor fused = hr_tokens + adapter_out;
+    const at::Tensor adapter_out =
+        run.skip_adapter ? at::zeros_like(hr_tokens) : (*adapter_)(hr_tokens, lr_hidden.slice(0, f, f + 1), apos);
+    const at::Tensor fused = run.skip_adapter ? hr_tokens : hr_tokens + adapter_out;
     if (dump) features_all.push_back(features), adapter_all.push_back(adapter_out);
     tm.hr_stream += Seconds(t1);
 

@@ -46,6 +46,10 @@ struct StageTimes {
   double lr_stream = 0, hr_stream = 0, heads = 0, metric = 0, post = 0;  // seconds
 };
 
+struct RunOptions {
+  bool skip_adapter = false;  // the HR-only path: fused tokens = HR tokens (for tests and ablation)
+};
+
 class DageModel {
  public:
   DageModel(const NetConfig& cfg, std::unique_ptr<ParamStore> params);
@@ -54,7 +58,8 @@ class DageModel {
   // hr_num_tokens as the inference script hands it to the model. `on_frame(done, total)` is called
   // after each frame's HR stream.
   DageOutputs Run(const at::Tensor& lr_u8, const at::Tensor& hr_u8, int hr_num_tokens, TensorDump* dump = nullptr,
-                  const std::function<void(int, int)>& on_frame = {}, StageTimes* times = nullptr) const;
+                  const std::function<void(int, int)>& on_frame = {}, StageTimes* times = nullptr,
+                  const RunOptions& run = RunOptions()) const;
 
   const NetConfig& config() const { return cfg_; }
   const ParamStore& params() const { return *params_; }

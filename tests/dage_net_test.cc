@@ -1,0 +1,330 @@
+// The DAGE network against the official code's golden tensors (shared/dage), its invariants,
+// the full-size key list, and strict checkpoint loading.
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "scene/atomic_file.h"
+#include "scene/error.h"
+#include "stages/core/dage/dage_model.h"
+#include "stages/core/dage/focal_shift.h"
+#include "stages/core/dage/layers.h"
+#include "stages/core/dage/net_runner.h"
+#include "stages/core/dage/preprocess.h"
+#include "tests/test_util.h"
+
+using namespace dage;
+using namespace dage::net;
+using namespace dage::test;
+
+namespace {
+
+std::string Golden(const std::string& f) { return SharedDir() + "/dage/" + f; }
+
+at::Tensor ToTensor(const TensorView& v) {
+  at::ScalarType t = at::kFloat;
+  if (v.dtype == DType::kI64) t = at::kLong;
+  if (v.dtype == DType::kU8) t = at::kByte;
+  return at::from_blob(const_cast<uint8_t*>(v.data), v.shape, at::TensorOptions().dtype(t)).clone();
+}
+
+std::map<std::string, at::Tensor> LoadAll(const std::string& path) {
+  auto f = SafetensorsFile::Open(path);
+  std::map<std::string, at::Tensor> out;
+  for (const auto& [k, v] : f->tensors()) out[k] = ToTensor(v);
+  return out;
+}
+
+// README tolerances: integer tensors exact; float tensors max|diff| <= 1e-4 * max|ref|; the mask
+// exact except where the logit's sigmoid is within 1e-5 of the threshold.
+void ExpectMatchesGolden(const std::map<std::string, at::Tensor>& ref, const std::map<std::string, at::Tensor>& got, const std::string& what) {
+  int compared = 0;
+  for (const auto& [name, r] : ref) {
+    if (name.rfind("solver_test.", 0) == 0) continue;  // the solver's own test, below
+    auto it = got.find(name);
+    ASSERT_NE(it, got.end()) << what << ": missing " << name;
+    const at::Tensor& g = it->second;
+    ASSERT_EQ(r.sizes(), g.sizes()) << what << ": shape of " << name;
+    ++compared;
+    if (name == "infer.mask_s4") {
+      const at::Tensor near = (at::sigmoid(ref.at("out.conf_logits_s4")) - 0.2).abs() < 1e-5;
+      const int64_t wrong = ((r != g) & ~near).sum().item<int64_t>();
+      EXPECT_EQ(wrong, 0) << what << ": mask differs away from the threshold";
+    } else if (r.scalar_type() != at::kFloat) {
+      EXPECT_TRUE(at::equal(r, g)) << what << ": " << name << " differs (integer tensor, must be exact)";
+    } else {
+      const double maxref = r.abs().max().item<double>();
+      const double diff = (r - g).abs().max().item<double>();
+      EXPECT_LE(diff, 1e-4 * std::max(maxref, 1e-12)) << what << ": " << name << " max|diff| " << diff << " max|ref| " << maxref;
+    }
+  }
+  EXPECT_GE(compared, 44) << what;
+}
+
+struct Case {
+  std::string file;
+  int budget;
+};
+
+std::unique_ptr<DageModel> TinyModel() {
+  return std::make_unique<DageModel>(LoadNetConfig(Golden("tiny-config.json"), "tiny"), ParamStore::FromCheckpoint(Golden("tiny-weights.safetensors")));
+}
+
+std::map<std::string, at::Tensor> RunFromPreprocessed(DageModel& m, const std::map<std::string, at::Tensor>& ref, int hr_tokens) {
+  TensorDump d;
+  m.Run(ref.at("input.lr_u8"), ref.at("input.hr_u8"), hr_tokens, &d);
+  d.Put("input.raw_u8", ref.at("input.raw_u8"));
+  d.Put("input.lr_u8", ref.at("input.lr_u8"));
+  d.Put("input.hr_u8", ref.at("input.hr_u8"));
+  return d.tensors;
+}
+
+class GoldenCase : public ::testing::TestWithParam<Case> {};
+
+// From the raw image files: our own decoding, OpenCV resizes and token-budget rule.
+TEST_P(GoldenCase, FromRawImagesMatchesOfficialCode) {
+  DAGE_REQUIRE_SHARED("dage/" + GetParam().file);
+  auto meta = SafetensorsFile::Open(Golden(GetParam().file))->metadata();
+  const auto images = nlohmann::json::parse(meta.at("images")).get<std::vector<std::string>>();
+  std::vector<cv::Mat> frames;
+  for (const auto& rel : images) {
+    cv::Mat bgr = cv::imread(SharedDir() + "/" + rel, cv::IMREAD_COLOR);
+    cv::Mat rgb;
+    ASSERT_FALSE(bgr.empty()) << rel;
+    cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+    frames.push_back(rgb);
+  }
+  TempDir tmp("dage-net");
+  NetRunOptions opt;
+  opt.config = Golden("tiny-config.json");
+  opt.section = "tiny";
+  opt.weights = Golden("tiny-weights.safetensors");
+  opt.hr_tokens = GetParam().budget;
+  RunDageNetwork(frames, opt, tmp / "dump.safetensors", images);
+  ExpectMatchesGolden(LoadAll(Golden(GetParam().file)), LoadAll(tmp / "dump.safetensors"), "from raw images");
+}
+
+// From the saved preprocessed inputs: the network alone.
+TEST_P(GoldenCase, FromPreprocessedInputsMatchesOfficialCode) {
+  DAGE_REQUIRE_SHARED("dage/" + GetParam().file);
+  const auto ref = LoadAll(Golden(GetParam().file));
+  const int tokens = std::stoi(SafetensorsFile::Open(Golden(GetParam().file))->metadata().at("hr_num_tokens"));
+  auto m = TinyModel();
+  ExpectMatchesGolden(ref, RunFromPreprocessed(*m, ref, tokens), "from preprocessed inputs");
+}
+
+INSTANTIATE_TEST_SUITE_P(Tiny, GoldenCase, ::testing::Values(Case{"tiny-case1.safetensors", 1200}, Case{"tiny-case2.safetensors", 1400}));
+
+TEST(DageNet, StreamSizesFollowTheOfficialRules) {
+  StreamSizes s = ComputeStreamSizes(640, 480, 1200);
+  EXPECT_EQ(s.lr_width, 252);
+  EXPECT_EQ(s.lr_height, 182);
+  EXPECT_EQ(s.hr_rows, 30);
+  EXPECT_EQ(s.hr_cols, 40);
+  s = ComputeStreamSizes(640, 480, 1400);
+  EXPECT_EQ(s.hr_rows, 32);
+  EXPECT_EQ(s.hr_cols, 43);
+  s = ComputeStreamSizes(480, 640, 3600);  // portrait: the height takes the 252 cap
+  EXPECT_EQ(s.lr_height, 252);
+  EXPECT_EQ(s.lr_width, 182);
+  EXPECT_EQ(s.hr_rows, 69);
+  EXPECT_EQ(s.hr_cols, 51);
+  s = ComputeStreamSizes(100, 60, 3600);  // small images: floor(side/14)*14 caps the LR side
+  EXPECT_EQ(s.lr_width, 98);
+  EXPECT_EQ(s.lr_height, 56);
+  int r = 0, c = 0;
+  ModelHrGrid(30 * 40, 560, 420, &r, &c);
+  EXPECT_EQ(r, 30);
+  EXPECT_EQ(c, 40);
+}
+
+TEST(DageNet, FocalShiftSolverMatchesOfficialOnARealPointMap) {
+  DAGE_REQUIRE_SHARED("dage/tiny-case2.safetensors");
+  const auto ref = LoadAll(Golden("tiny-case2.safetensors"));
+  const at::Tensor uv = ref.at("solver_test.uv_lr_masked").contiguous(), xyz = ref.at("solver_test.xyz_lr_masked").contiguous();
+  const FocalShift fs = SolveFocalShift(std::vector<float>(uv.data_ptr<float>(), uv.data_ptr<float>() + uv.numel()),
+                                        std::vector<float>(xyz.data_ptr<float>(), xyz.data_ptr<float>() + xyz.numel()));
+  const double f_ref = ref.at("solver_test.focal").item<double>(), s_ref = ref.at("solver_test.shift").item<double>();
+  EXPECT_NEAR(fs.focal, f_ref, 1e-3 * std::fabs(f_ref));
+  EXPECT_NEAR(fs.shift, s_ref, 1e-3 * std::fabs(s_ref));
+  // And near the truth (585 px over half the 800 px diagonal; z lowered by 0.25 m).
+  EXPECT_NEAR(fs.focal, 1.4625, 0.01);
+  EXPECT_NEAR(fs.shift, 0.25, 0.01);
+}
+
+TEST(DageNet, InterpolatedRopeScalesPositionsBeyondTheMaximum) {
+  // One head of 8 channels: 2 frequencies per axis; row positions up to 40 (L = 41 > 32).
+  Rope2D plain, interp;
+  interp.interpolated_max_len = 32;
+  const at::Tensor tokens = at::randn({1, 1, 2, 8});
+  const at::Tensor pos = at::tensor(std::vector<int64_t>{40, 3, 5, 3}).view({1, 2, 2});
+  const at::Tensor a = interp(tokens, pos), b = plain(tokens, pos);
+  // Column positions max 3 (< 32): unchanged halves; row halves rotated by 40 * 32/41 instead of 40.
+  EXPECT_TRUE(at::allclose(a.slice(-1, 4), b.slice(-1, 4)));
+  const double theta = 40.0 * 32.0 / 41.0;  // frequency 0 of the row half: inv_freq = 1
+  const float y0 = tokens[0][0][0][0].item<float>(), y2 = tokens[0][0][0][2].item<float>();
+  EXPECT_NEAR(a[0][0][0][0].item<float>(), y0 * std::cos(theta) - y2 * std::sin(theta), 1e-4);
+  EXPECT_FALSE(at::allclose(a.slice(-1, 0, 4), b.slice(-1, 0, 4)));
+}
+
+TEST(DageNet, GoldenCase2ExercisesTheInterpolatedRope) {
+  DAGE_REQUIRE_SHARED("dage/tiny-case2.safetensors");
+  const auto ref = LoadAll(Golden("tiny-case2.safetensors"));
+  const at::Tensor pos = ref.at("adapter.self_pos");
+  EXPECT_GT(pos.select(1, 0).max().item<int64_t>() + 1, 32);  // rows L = 33
+  EXPECT_GT(pos.select(1, 1).max().item<int64_t>() + 1, 32);  // cols L = 44
+}
+
+TEST(DageNet, PermutingFramesPermutesOutputsAndKeepsTheScale) {
+  DAGE_REQUIRE_SHARED("dage/tiny-case1.safetensors");
+  const auto ref = LoadAll(Golden("tiny-case1.safetensors"));
+  auto m = TinyModel();
+  const at::Tensor lr = ref.at("input.lr_u8"), hr = ref.at("input.hr_u8");
+  const at::Tensor perm = at::tensor(std::vector<int64_t>{2, 0, 1});
+  const DageOutputs a = m->Run(lr, hr, 1200);
+  const DageOutputs b = m->Run(lr.index_select(0, perm), hr.index_select(0, perm), 1200);
+  EXPECT_NEAR(a.metric_scale, b.metric_scale, 1e-5 * a.metric_scale);
+  for (int i = 0; i < 3; ++i) {
+    const int64_t j = perm[i].item<int64_t>();  // b's frame i is a's frame j
+    const double pmax = a.local_points[j].abs().max().item<double>();
+    EXPECT_LE((a.local_points[j] - b.local_points[i]).abs().max().item<double>(), 1e-4 * pmax) << "frame " << j;
+    EXPECT_TRUE(at::equal(a.mask[j], b.mask[i]) || (a.mask[j] != b.mask[i]).sum().item<int64_t>() < 5);
+    // Poses relative to the (permuted) first frame.
+    const at::Tensor rel_a = at::matmul(at::inverse(a.poses[perm[0].item<int64_t>()].to(at::kDouble)), a.poses[j].to(at::kDouble));
+    const at::Tensor rel_b = at::matmul(at::inverse(b.poses[0].to(at::kDouble)), b.poses[i].to(at::kDouble));
+    EXPECT_LE((rel_a - rel_b).abs().max().item<double>(), 1e-4) << "frame " << j;
+  }
+}
+
+TEST(DageNet, ZeroAdapterProjectionGivesTheHrOnlyPath) {
+  DAGE_REQUIRE_SHARED("dage/tiny-case1.safetensors");
+  const auto ref = LoadAll(Golden("tiny-case1.safetensors"));
+  auto m = TinyModel();
+  const at::Tensor lr = ref.at("input.lr_u8").slice(0, 0, 2), hr = ref.at("input.hr_u8").slice(0, 0, 2);
+  const DageOutputs fused = m->Run(lr, hr, 1200);
+  RunOptions hr_only;
+  hr_only.skip_adapter = true;
+  const DageOutputs alone = m->Run(lr, hr, 1200, nullptr, {}, nullptr, hr_only);
+  m->adapter().ZeroOutputProjection();
+  TensorDump d;
+  const DageOutputs zeroed = m->Run(lr, hr, 1200, &d);
+  EXPECT_EQ(d.tensors.at("adapter.out").abs().max().item<double>(), 0.0);
+  EXPECT_TRUE(at::equal(zeroed.local_points, alone.local_points));
+  EXPECT_TRUE(at::equal(zeroed.conf_logits, alone.conf_logits));
+  EXPECT_DOUBLE_EQ(zeroed.metric_scale, alone.metric_scale);
+  // And the adapter matters when it is not zeroed.
+  EXPECT_GT((fused.local_points - alone.local_points).abs().max().item<double>(), 1e-3);
+}
+
+std::vector<DeclaredParam> ReadKeyList(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);  // header
+  std::vector<DeclaredParam> out;
+  while (std::getline(in, line)) {
+    std::istringstream s(line);
+    std::string key, shape, dtype, group, used;
+    std::getline(s, key, '\t');
+    std::getline(s, shape, '\t');
+    std::getline(s, dtype, '\t');
+    std::getline(s, group, '\t');
+    std::getline(s, used, '\t');
+    DeclaredParam p{key, {}, used == "yes"};
+    std::istringstream ss(shape);
+    std::string d;
+    while (std::getline(ss, d, 'x')) p.shape.push_back(std::stoll(d));
+    out.push_back(p);
+  }
+  return out;
+}
+
+TEST(DageNet, FullSizeModelHasExactlyTheOfficialKeysAndShapes) {
+  DAGE_REQUIRE_SHARED("dage/keys-full.tsv");
+  const auto official = ReadKeyList(Golden("keys-full.tsv"));
+  ASSERT_EQ(official.size(), 1825u);
+  DageModel m(LoadNetConfig(Golden("tiny-config.json"), "full"), ParamStore::Meta());
+  std::map<std::string, const DeclaredParam*> ours;
+  for (const auto& p : m.params().declared()) ours[p.name] = &p;
+  EXPECT_EQ(ours.size(), official.size());
+  int64_t used_values = 0;
+  for (const auto& o : official) {
+    auto it = ours.find(o.name);
+    if (it == ours.end()) {
+      ADD_FAILURE() << "missing key " << o.name;
+      continue;
+    }
+    EXPECT_EQ(it->second->shape, o.shape) << o.name;
+    EXPECT_EQ(it->second->used_at_inference, o.used_at_inference) << o.name;
+    if (o.used_at_inference) {
+      int64_t n = 1;
+      for (auto s : o.shape) n *= s;
+      used_values += n;
+    }
+  }
+  EXPECT_NEAR(double(used_values), 1285.2e6, 0.1e6);
+}
+
+// Writes a copy of the tiny weights with one change.
+std::string ModifiedWeights(const TempDir& tmp, const std::string& tag, const std::function<void(std::map<std::string, at::Tensor>&)>& edit) {
+  auto all = LoadAll(Golden("tiny-weights.safetensors"));
+  edit(all);
+  SafetensorsWriter w;
+  for (auto& [k, t] : all) {
+    const at::Tensor c = t.contiguous();
+    const DType d = c.scalar_type() == at::kFloat ? DType::kF32 : c.scalar_type() == at::kDouble ? DType::kF64 : DType::kI64;
+    w.Add(k, d, c.sizes().vec(), c.data_ptr(), size_t(c.numel()) * c.element_size());
+  }
+  const std::string path = tmp / (tag + ".safetensors");
+  w.Write(path);
+  return path;
+}
+
+void ExpectLoadFails(const std::string& weights, const std::string& section, const std::string& needle) {
+  try {
+    DageModel m(LoadNetConfig(Golden("tiny-config.json"), section), ParamStore::FromCheckpoint(weights));
+    ADD_FAILURE() << "loading " << weights << " did not fail";
+  } catch (const dage::Error& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
+TEST(DageNet, StrictCheckpointLoadingNamesTheProblem) {
+  DAGE_REQUIRE_SHARED("dage/tiny-weights.safetensors");
+  TempDir tmp("dage-ckpt");
+  ExpectLoadFails(ModifiedWeights(tmp, "missing", [](auto& m) { m.erase("adapter.linear_out.bias"); }), "tiny", "lacks key 'adapter.linear_out.bias'");
+  ExpectLoadFails(ModifiedWeights(tmp, "extra", [](auto& m) { m["decoder.99.norm1.weight"] = at::ones({32}); }), "tiny", "unexpected key 'decoder.99.norm1.weight'");
+  ExpectLoadFails(ModifiedWeights(tmp, "shape", [](auto& m) { m["hr_neck.input_blocks.0.bias"] = at::ones({33}); }), "tiny", "'hr_neck.input_blocks.0.bias' has shape 33");
+  ExpectLoadFails(ModifiedWeights(tmp, "dtype", [](auto& m) { m["camera_head.fc_t.bias"] = m["camera_head.fc_t.bias"].to(at::kDouble); }), "tiny", "is F64");
+  ExpectLoadFails(ModifiedWeights(tmp, "nan", [](auto& m) { m["encoder.norm.weight"][3] = NAN; }), "tiny", "'encoder.norm.weight' holds NaN");
+  ExpectLoadFails(Golden("tiny-weights.safetensors"), "full", "has shape");  // config does not match the checkpoint
+  // Truncated: the header promises more data than the file holds.
+  const std::string full = ReadFile(Golden("tiny-weights.safetensors"));
+  std::ofstream(tmp / "trunc.safetensors", std::ios::binary).write(full.data(), std::streamsize(full.size() / 2));
+  ExpectLoadFails(tmp / "trunc.safetensors", "tiny", "lies outside the file");
+  std::ofstream(tmp / "tiny.safetensors", std::ios::binary).write(full.data(), 5);
+  ExpectLoadFails(tmp / "tiny.safetensors", "tiny", "too short");
+}
+
+TEST(DageNet, CommandLineRejectsATruncatedCheckpointWithOneLine) {
+  DAGE_REQUIRE_SHARED("dage/tiny-weights.safetensors");
+  TempDir tmp("dage-cli");
+  const std::string full = ReadFile(Golden("tiny-weights.safetensors"));
+  std::ofstream(tmp / "trunc.safetensors", std::ios::binary).write(full.data(), std::streamsize(full.size() - 100));
+  std::string out;
+  const int rc = RunDage("net --config " + Golden("tiny-config.json") + " --section tiny --weights " + (tmp / "trunc.safetensors") +
+                             " --images " + SharedDir() + "/datasets/templeSparseRing/templeSR0001.png --dump " + (tmp / "d.safetensors"),
+                         &out);
+  EXPECT_NE(rc, 0);
+  EXPECT_NE(out.find("trunc.safetensors"), std::string::npos) << out;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "d.safetensors"));
+}
+
+}  // namespace
