@@ -14,6 +14,7 @@
 
 #include "scene/atomic_file.h"
 #include "scene/error.h"
+#include "scene/prediction_io.h"
 #include "stages/core/dage/dage_model.h"
 #include "stages/core/dage/focal_shift.h"
 #include "stages/core/dage/layers.h"
@@ -325,6 +326,73 @@ TEST(DageNet, CommandLineRejectsATruncatedCheckpointWithOneLine) {
   EXPECT_NE(rc, 0);
   EXPECT_NE(out.find("trunc.safetensors"), std::string::npos) << out;
   EXPECT_FALSE(std::filesystem::exists(tmp / "d.safetensors"));
+}
+
+}  // namespace
+
+namespace {
+
+// The DAGE core inside the pipeline: the workspace prediction holds exactly the network's
+// metric pointmaps (masked), poses and pixel intrinsics at the HR image size.
+TEST(DageCore, ReconstructWritesTheNetworkOutputAsThePrediction) {
+  DAGE_REQUIRE_SHARED("dage/tiny-weights.safetensors");
+  DAGE_REQUIRE_SHARED("datasets/templeSparseRing");
+  TempDir tmp("dage-core");
+  const std::string ds = SharedDir() + "/datasets/templeSparseRing";
+  std::string out;
+  const int rc = RunDage("reconstruct " + ds + " -o " + (tmp / "ws") + " --max-frames 3 --core dage --config " + Golden("tiny-config.json") +
+                             " --section tiny --weights " + Golden("tiny-weights.safetensors") + " --hr-tokens 300 --mesh none --format ply",
+                         &out);
+  ASSERT_EQ(rc, 0) << out;
+  const Prediction pred = ReadPrediction(tmp / "ws/core");
+  ASSERT_EQ(pred.frames.size(), 3u);
+  EXPECT_TRUE(pred.scale_is_metric);
+  EXPECT_EQ(pred.core, "dage");
+
+  std::vector<cv::Mat> frames;
+  for (const auto& f : pred.frames) {
+    cv::Mat bgr = cv::imread(ds + "/" + f.name, cv::IMREAD_COLOR), rgb;
+    cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+    frames.push_back(rgb);
+  }
+  NetRunOptions opt;
+  opt.config = Golden("tiny-config.json");
+  opt.section = "tiny";
+  opt.weights = Golden("tiny-weights.safetensors");
+  opt.hr_tokens = 300;
+  const NetRunResult r = RunDageNetwork(frames, opt);
+  for (size_t i = 0; i < 3; ++i) {
+    const FramePrediction& f = pred.frames[i];
+    ASSERT_EQ(f.points.cols, 280);
+    ASSERT_EQ(f.points.rows, 210);
+    EXPECT_NEAR(f.intrinsics.fx, r.frames[i].fx, 1e-6 * std::fabs(r.frames[i].fx));
+    EXPECT_NEAR(f.pose.t.x(), r.frames[i].pose[3], 1e-9);
+    int valid = 0, mismatched = 0;
+    for (int y = 0; y < 210; ++y)
+      for (int x = 0; x < 280; ++x) {
+        const bool m = r.frames[i].mask.at<uint8_t>(y, x) != 0;
+        const cv::Vec3f p = f.points.at<cv::Vec3f>(y, x), q = r.frames[i].points.at<cv::Vec3f>(y, x);
+        if (m) {
+          ++valid;
+          mismatched += cv::norm(p - q) > 1e-6 * (1 + cv::norm(q));
+          mismatched += !(f.confidence.at<float>(y, x) > 0.2f);
+        } else {
+          mismatched += !std::isnan(p[0]) || f.confidence.at<float>(y, x) != 0;
+        }
+      }
+    EXPECT_GT(valid, 0);
+    EXPECT_EQ(mismatched, 0) << "frame " << i;
+  }
+}
+
+TEST(DageCore, MissingWeightsIsAClearError) {
+  DAGE_REQUIRE_SHARED("datasets/templeSparseRing");
+  TempDir tmp("dage-core-err");
+  std::string out;
+  const int rc = RunDage("reconstruct " + SharedDir() + "/datasets/templeSparseRing -o " + (tmp / "ws") + " --max-frames 2 --core dage --mesh none", &out);
+  EXPECT_NE(rc, 0);
+  EXPECT_NE(out.find("--weights"), std::string::npos) << out;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "ws/core/prediction.json"));
 }
 
 }  // namespace
