@@ -7,6 +7,7 @@ PACKAGES=(
   libtorch-dev libopenblas-dev colmap
   libcli11-dev nlohmann-json3-dev libspdlog-dev libgtest-dev libbenchmark-dev
   libtinygltf-dev libexiv2-dev chromium
+  clang-14 libclang-rt-14-dev   # libFuzzer + sanitizers for the fuzz targets
 )
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -1,3 +1,8 @@
 add_executable(pipeline_bench pipeline_bench.cc)
 target_link_libraries(pipeline_bench PRIVATE benchmark::benchmark dage_core_classical dage_fuse dage_mesh dage_datasets)
 target_compile_definitions(pipeline_bench PRIVATE DAGE_BENCH_SHARED_DIR="${DAGE_SHARED_DIR}")
+if(DAGE_WITH_TORCH)
+  add_executable(dage_net_bench dage_net_bench.cc)
+  target_link_libraries(dage_net_bench PRIVATE benchmark::benchmark dage_net)
+  target_compile_definitions(dage_net_bench PRIVATE DAGE_BENCH_SHARED_DIR="${DAGE_SHARED_DIR}")
+endif()

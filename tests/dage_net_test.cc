@@ -396,3 +396,61 @@ TEST(DageCore, MissingWeightsIsAClearError) {
 }
 
 }  // namespace
+
+namespace {
+
+// Any configuration in the schema builds and runs, not only the two given: different widths,
+// head counts, depths (odd decoder), no LR registers, other taps, neck levels and resamplers,
+// self-attention first in the adapter; on portrait frames.
+TEST(DageNet, AnyConfigurationInTheSchemaBuildsAndRunsOnPortraitFrames) {
+  DAGE_REQUIRE_SHARED("dage/tiny-config.json");
+  nlohmann::json root = nlohmann::json::parse(ReadFile(Golden("tiny-config.json")));
+  nlohmann::json c = root["tiny"];
+  auto& lr = c["lr_encoder"];
+  lr["embed_dim"] = 48, lr["num_heads"] = 3, lr["depth"] = 2, lr["num_register_tokens"] = 0;
+  auto& d = c["decoder"];
+  d["embed_dim"] = 48, d["num_heads"] = 3, d["depth"] = 3, d["num_register_tokens"] = 2;
+  auto& cd = c["camera_decoder"];
+  cd["in_dim"] = 96, cd["embed_dim"] = 32, cd["num_heads"] = 2, cd["depth"] = 1, cd["out_dim"] = 8;
+  c["camera_head"]["dim"] = 8, c["camera_head"]["res_conv_blocks"] = 1;
+  c["point_decoder"]["in_dim"] = 96;
+  c["token_splitter"]["dim"] = 48;
+  auto& hr = c["hr_encoder"];
+  hr["embed_dim"] = 32, hr["num_heads"] = 2, hr["depth"] = 3, hr["taps"] = {0, 2}, hr["dim_out"] = 24;
+  auto& a = c["adapter"];
+  a["hidden_in_dim"] = 24, a["context_in_dim"] = 96, a["embed_dim"] = 32, a["num_heads"] = 2, a["depth"] = 1, a["out_dim"] = 24,
+  a["cross_first"] = false;
+  c["hr_neck"] = {{"dim_in", {26, 2, 2, 2}}, {"dim_res_blocks", {24, 16, 8, 8}}, {"num_res_blocks", {1, 0, 1, 0}},
+                  {"dim_out", {nullptr, nullptr, nullptr, nullptr}}, {"resamplers", {"conv_transpose", "bilinear", "conv_transpose"}}};
+  for (const char* h : {"hr_points_head", "hr_mask_head"})
+    c[h] = {{"dim_in", {24, 16, 8, 8}}, {"dim_res_blocks", {24, 16, 8, 8}}, {"num_res_blocks", {0, 1, 0, 1}},
+            {"dim_out", {nullptr, nullptr, nullptr, std::string(h) == "hr_points_head" ? 3 : 1}},
+            {"resamplers", {"conv_transpose", "bilinear", "conv_transpose"}}};
+  auto& cl = c["cls_decoder"];
+  cl["in_dim"] = 32, cl["context_dim"] = 24, cl["embed_dim"] = 16, cl["num_heads"] = 1, cl["depth"] = 2, cl["out_dim"] = 32;
+  c["hr_scale_head"]["dims"] = {32, 16, 1};
+  TempDir tmp("dage-cfg");
+  WriteFileAtomically(tmp / "cfg.json", nlohmann::json({{"schema", "dage-golden-config/1"}, {"other", c}}).dump());
+
+  DageModel m(LoadNetConfig(tmp / "cfg.json", "other"), ParamStore::Random(5));
+  // Two portrait 300x420 frames: the LR height takes the cap, the HR grid is taller than wide.
+  const StreamSizes sz = ComputeStreamSizes(300, 420, 500);
+  EXPECT_GT(sz.lr_height, sz.lr_width);
+  EXPECT_GT(sz.hr_rows, sz.hr_cols);
+  const at::Tensor lr_u8 = at::randint(0, 256, {2, sz.lr_height, sz.lr_width, 3}, at::kByte);
+  const at::Tensor hr_u8 = at::randint(0, 256, {2, sz.hr_height(), sz.hr_width(), 3}, at::kByte);
+  TensorDump dump;
+  const DageOutputs out = m.Run(lr_u8, hr_u8, sz.hr_rows * sz.hr_cols, &dump);
+  EXPECT_EQ(out.local_points.sizes(), (std::vector<int64_t>{2, sz.hr_height(), sz.hr_width(), 3}));
+  EXPECT_TRUE(at::isfinite(out.local_points).all().item<bool>());
+  EXPECT_TRUE(at::isfinite(out.poses).all().item<bool>());
+  EXPECT_TRUE(std::isfinite(out.metric_scale) && out.metric_scale > 0);
+  EXPECT_EQ(dump.tensors.at("lr.decoder_concat").size(2), 96);
+  EXPECT_EQ(dump.tensors.at("hr.features").size(1), 24);
+  EXPECT_EQ(dump.tensors.count("neck.level3_f0_s8"), 1u);
+  // The rotation part of every pose is a rotation.
+  const at::Tensor R = out.poses.slice(1, 0, 3).slice(2, 0, 3).to(at::kDouble);
+  EXPECT_LE((at::matmul(R, R.transpose(1, 2)) - at::eye(3, at::kDouble)).abs().max().item<double>(), 1e-5);
+}
+
+}  // namespace

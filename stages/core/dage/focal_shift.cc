@@ -53,8 +53,8 @@ FocalShift SolveFocalShift(const std::vector<float>& uv, const std::vector<float
   out.evaluations = 1;
   double fnorm = Norm(f);
   double delta = 0, par = 0;
-  bool first = true;
-  while (out.evaluations < max_evals) {
+  bool first = true, stop = false;
+  while (!stop && out.evaluations < max_evals) {
     double h = eps * std::fabs(x);
     if (h == 0) h = eps;
     prob.Residuals(x + h, fp);
@@ -111,17 +111,15 @@ FocalShift SolveFocalShift(const std::vector<float>& uv, const std::vector<float
       }
       const double xnorm = std::fabs(x);
       if ((std::fabs(actred) <= ftol && prered <= ftol && 0.5 * ratio <= 1) || delta <= xtol * xnorm || out.evaluations >= max_evals) {
-        out.shift = x;
-        goto done;
+        stop = true;
+        break;
       }
       if (accepted) break;
     }
   }
   out.shift = x;
-done:
-  // The official code casts the shift to float32 and recomputes the focal in float32.
+  // The official code casts the shift to float32 and recomputes the focal from float32 terms.
   const float s32 = float(out.shift);
-  float num = 0, den = 0;
   double numd = 0, dend = 0;
   for (size_t i = 0; i < prob.m(); ++i) {
     const float z = xyz[3 * i + 2] + s32;
@@ -129,7 +127,6 @@ done:
     numd += double(px * uv[2 * i]) + double(py * uv[2 * i + 1]);
     dend += double(px * px) + double(py * py);
   }
-  (void)num, (void)den;
   out.shift = s32;
   out.focal = numd / dend;
   return out;

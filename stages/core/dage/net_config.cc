@@ -27,14 +27,15 @@ struct Reader {
     if (!v.is_number()) Fail(path, "config field '" + where + key + "' must be a number", "fix the config");
     return v.get<double>();
   }
-  std::vector<int> Ints(const json& j, const std::string& key, const std::string& where, bool nullable = false) const {
+  // Positive integers (or null -> 0 when nullable); zero_ok for 0-based indices such as taps.
+  std::vector<int> Ints(const json& j, const std::string& key, const std::string& where, bool nullable = false, bool zero_ok = false) const {
     const json& v = At(j, key, where);
     if (!v.is_array()) Fail(path, "config field '" + where + key + "' must be a list", "fix the config");
     std::vector<int> out;
     for (const auto& e : v) {
       if (e.is_null() && nullable) out.push_back(0);
-      else if (e.is_number_integer() && e.get<long>() > 0) out.push_back(e.get<int>());
-      else Fail(path, "config field '" + where + key + "' must hold positive integers", "fix the config");
+      else if (e.is_number_integer() && e.get<long>() >= (zero_ok ? 0 : 1) && e.get<long>() < (1 << 20)) out.push_back(e.get<int>());
+      else Fail(path, "config field '" + where + key + "' must hold " + (zero_ok ? "non-negative" : "positive") + " integers", "fix the config");
     }
     return out;
   }
@@ -52,7 +53,7 @@ VitConfig ReadVit(const Reader& r, const json& j, const std::string& w) {
   const json& pe = r.At(j, "pos_embed_resize", w);
   c.pos_antialias = r.At(pe, "antialias", w + "pos_embed_resize.").get<bool>();
   c.pos_offset = r.Num(pe, "offset", w + "pos_embed_resize.");
-  if (j.contains("taps")) c.taps = r.Ints(j, "taps", w);
+  if (j.contains("taps")) c.taps = r.Ints(j, "taps", w, false, true);
   if (j.contains("dim_out")) c.dim_out = r.Int(j, "dim_out", w);
   if (c.num_heads == 0 || c.embed_dim % c.num_heads) r.At(json::object(), "num_heads (dividing embed_dim)", w);
   return c;
@@ -101,8 +102,10 @@ NetConfig LoadNetConfig(const std::string& path, const std::string& section) {
   c.hr_encoder = ReadVit(r, r.At(s, "hr_encoder", ""), "hr_encoder.");
   if (c.hr_encoder.taps.empty() || c.hr_encoder.dim_out == 0)
     Fail(path, "config field 'hr_encoder.taps'/'dim_out' is missing", "give the HR encoder its tapped blocks and projection width");
-  for (int t : c.hr_encoder.taps)
-    if (t >= c.hr_encoder.depth) Fail(path, "hr_encoder tap " + std::to_string(t) + " is beyond its depth", "fix hr_encoder.taps");
+  for (size_t i = 0; i < c.hr_encoder.taps.size(); ++i) {
+    if (c.hr_encoder.taps[i] >= c.hr_encoder.depth) Fail(path, "hr_encoder tap " + std::to_string(c.hr_encoder.taps[i]) + " is beyond its depth", "fix hr_encoder.taps");
+    if (i && c.hr_encoder.taps[i] <= c.hr_encoder.taps[i - 1]) Fail(path, "hr_encoder.taps must be strictly increasing", "fix hr_encoder.taps");
+  }
 
   const json& d = r.At(s, "decoder", "");
   c.decoder.depth = r.Int(d, "depth", "decoder.");
@@ -175,6 +178,15 @@ NetConfig LoadNetConfig(const std::string& path, const std::string& section) {
   c.lr_max_size = r.Int(inf, "lr_max_size", "inference.");
   c.hr_token_budget_default = r.Int(inf, "hr_token_budget_default", "inference.");
   c.mask_threshold = r.Num(inf, "mask_threshold", "inference.");
+  const std::pair<const char*, std::pair<int, int>> heads[] = {
+      {"lr_encoder", {c.lr_encoder.embed_dim, c.lr_encoder.num_heads}}, {"hr_encoder", {c.hr_encoder.embed_dim, c.hr_encoder.num_heads}},
+      {"decoder", {c.decoder.embed_dim, c.decoder.num_heads}},          {"camera_decoder", {c.camera.embed_dim, c.camera.num_heads}},
+      {"point_decoder", {c.point_decoder.embed_dim, c.point_decoder.num_heads}}, {"adapter", {c.adapter.embed_dim, c.adapter.num_heads}},
+      {"cls_decoder", {c.cls_decoder.embed_dim, c.cls_decoder.num_heads}}};
+  for (const auto& [name, dh] : heads)
+    if (dh.first < 1 || dh.second < 1 || dh.first % dh.second)
+      Fail(path, std::string("config section '") + name + "' needs embed_dim divisible by a positive num_heads", "fix the config");
+  if (c.patch_size < 1) Fail(path, "patch_size must be positive", "fix the config");
   // RoPE 2D needs head dims divisible by 4 (two axes, rotate-half pairs).
   for (int hd : {c.decoder.embed_dim / c.decoder.num_heads, c.camera.embed_dim / c.camera.num_heads, c.adapter.embed_dim / c.adapter.num_heads})
     if (hd % 4) Fail(path, "a RoPE head dimension (" + std::to_string(hd) + ") is not a multiple of 4", "fix embed_dim/num_heads");

@@ -1,0 +1,123 @@
+// The DAGE network at the full official size with seeded random weights, fp32 on the CPU:
+// seconds per frame of the LR stream, the HR stream (encoder + adapter) and the heads (neck,
+// points, mask), peak memory, and achieved GFLOP/s against a plain GEMM of the same shape.
+//   ./build/bench/dage_net_bench                                   (all four configurations)
+//   ./build/bench/dage_net_bench --benchmark_filter='Forward/4/1200'
+// Peak memory is the process's high-water mark, reset before each configuration
+// (/proc/self/clear_refs), so configurations may run in one process.
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <fstream>
+#include <memory>
+#include <string>
+
+#include "stages/core/dage/dage_model.h"
+#include "stages/core/dage/preprocess.h"
+
+using namespace dage::net;
+
+namespace {
+
+double PeakRssGiB() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / (1024.0 * 1024.0);
+  return 0;
+}
+void ResetPeakRss() { std::ofstream("/proc/self/clear_refs") << "5"; }
+
+// FLOPs (2 per multiply-add) of the matrix products and convolutions, from the config.
+struct Flops {
+  double lr = 0, hr = 0, heads = 0;
+};
+double Block(double T, double C, double M, double ratio) { return 2 * T * C * C * (4 + 2 * ratio) + 4 * T * M * C; }
+Flops EstimateFlops(const NetConfig& c, int N, int h, int w, int H, int W) {
+  Flops f;
+  const double t_lr = 1 + c.lr_encoder.num_register_tokens + h * w, C = c.lr_encoder.embed_dim;
+  f.lr += c.lr_encoder.depth * Block(t_lr, C, t_lr, c.lr_encoder.mlp_ratio) + 2.0 * h * w * C * 3 * 14 * 14;
+  const double t_dec = c.decoder.num_register_tokens + h * w, D = c.decoder.embed_dim;
+  for (int i = 0; i < c.decoder.depth; ++i) f.lr += Block(t_dec, D, i % 2 ? N * t_dec : t_dec, c.decoder.mlp_ratio);
+  f.lr += 2 * t_dec * c.camera.in_dim * c.camera.embed_dim + c.camera.depth * Block(t_dec, c.camera.embed_dim, t_dec, c.camera.mlp_ratio);
+  const double t_hr = 1 + H * W, E = c.hr_encoder.embed_dim;
+  const int hr_depth = c.hr_encoder.taps.back() + 1;
+  f.hr += hr_depth * Block(t_hr, E, t_hr, c.hr_encoder.mlp_ratio) + 2.0 * H * W * E * 3 * 14 * 14;
+  f.hr += c.hr_encoder.taps.size() * 2.0 * H * W * E * c.hr_encoder.dim_out;
+  const auto& a = c.adapter;
+  const double A = a.embed_dim, HW = H * W;
+  f.hr += 2 * HW * a.hidden_in_dim * A + 2 * t_dec * a.context_in_dim * A + 2 * HW * A * a.out_dim;
+  for (int i = 0; i < a.depth; ++i) f.hr += Block(HW, A, HW, a.mlp_ratio) + 2 * HW * A * A * 2 + 2 * t_dec * A * A * 2 + 4 * HW * t_dec * A;
+  auto stack = [&](const ConvStackConfig& s) {
+    double x = 0;
+    for (size_t l = 0; l < s.dim_res_blocks.size(); ++l) {
+      const double px = HW * double(1 << (2 * l)), d = s.dim_res_blocks[l];
+      if (s.dim_in[l]) x += 2 * px * s.dim_in[l] * d;
+      x += s.num_res_blocks[l] * 2 * (2 * px * d * d * 9);
+      if (s.dim_out[l]) x += 2 * px * d * s.dim_out[l];
+      if (l + 1 < s.dim_res_blocks.size()) {
+        const double d2 = s.dim_res_blocks[l + 1], px2 = px * 4;
+        x += (s.resamplers[l] == "conv_transpose" ? 2 * px * d * d2 * 4 + 2 * px2 * d2 * d2 * 9 : 2 * px2 * d * d2 * 9);
+      }
+    }
+    return x;
+  };
+  f.heads = stack(c.neck) + stack(c.points_head) + stack(c.mask_head);
+  return f;
+}
+
+std::string ConfigPath() { return std::string(DAGE_BENCH_SHARED_DIR) + "/dage/tiny-config.json"; }
+
+DageModel& FullModel() {
+  static std::unique_ptr<DageModel> model;
+  if (!model) model = std::make_unique<DageModel>(LoadNetConfig(ConfigPath(), "full"), ParamStore::Random(1234));
+  return *model;
+}
+
+// 640x480 frames (the 7-Scenes size): LR 252x182, HR grid from the token budget.
+void BM_DageForward(benchmark::State& state) {
+  const int N = int(state.range(0)), budget = int(state.range(1));
+  DageModel& m = FullModel();
+  const StreamSizes sz = ComputeStreamSizes(640, 480, budget);
+  at::Tensor lr = at::randint(0, 256, {N, sz.lr_height, sz.lr_width, 3}, at::kByte);
+  at::Tensor hr = at::randint(0, 256, {N, sz.hr_height(), sz.hr_width(), 3}, at::kByte);
+  ResetPeakRss();
+  StageTimes t;
+  for (auto _ : state) m.Run(lr, hr, sz.hr_rows * sz.hr_cols, nullptr, {}, &t);
+  const double iters = double(state.iterations());
+  const Flops f = EstimateFlops(m.config(), N, sz.lr_height / 14, sz.lr_width / 14, sz.hr_rows, sz.hr_cols);
+  state.counters["s_per_frame_lr"] = t.lr_stream / iters / N;
+  state.counters["s_per_frame_hr"] = t.hr_stream / iters / N;
+  state.counters["s_per_frame_heads"] = t.heads / iters / N;
+  state.counters["s_per_frame_total"] = (t.lr_stream + t.hr_stream + t.heads + t.metric + t.post) / iters / N;
+  state.counters["hr_tokens"] = sz.hr_rows * sz.hr_cols;
+  state.counters["GFLOP_per_frame"] = (f.lr + f.hr + f.heads) / 1e9;
+  state.counters["GFLOPs_lr"] = f.lr * N / (t.lr_stream / iters) / 1e9;
+  state.counters["GFLOPs_hr"] = f.hr * N / (t.hr_stream / iters) / 1e9;
+  state.counters["GFLOPs_heads"] = f.heads * N / (t.heads / iters) / 1e9;
+  state.counters["peak_rss_GiB"] = PeakRssGiB();
+}
+BENCHMARK(BM_DageForward)->Args({4, 1200})->Args({8, 1200})->Args({4, 3600})->Args({8, 3600})->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+
+// The reference: one (M, 1024) x (1024, 4096) GEMM, the shape of the MLP's first layer, into a
+// preallocated output and allocating its output.
+void BM_Gemm(benchmark::State& state) {
+  const int64_t M = state.range(0);
+  const at::Tensor a = at::randn({M, 1024}), b = at::randn({1024, 4096});
+  at::Tensor out = at::empty({M, 4096});
+  const bool prealloc = state.range(1) != 0;
+  for (auto _ : state) {
+    if (prealloc)
+      at::mm_out(out, a, b);
+    else
+      benchmark::DoNotOptimize(at::mm(a, b));
+  }
+  state.counters["GFLOPs"] = benchmark::Counter(2.0 * M * 1024 * 4096 / 1e9, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_Gemm)->Args({1201, 1})->Args({1201, 0})->Args({3520, 1})->Args({3520, 0})->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,21 @@
+// COLMAP text model reader: cameras.txt, images.txt, points3D.txt (parts split by "\n====\n").
+#include "export/colmap_model.h"
+#include "fuzz/fuzz_util.h"
+#include "scene/error.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  using namespace dage::fuzz;
+  const std::string dir = Scratch() + "/model";
+  std::filesystem::create_directories(dir);
+  const auto parts = SplitParts(data, size, 3);
+  WriteText(dir + "/cameras.txt", parts[0]);
+  WriteText(dir + "/images.txt", parts[1]);
+  WriteText(dir + "/points3D.txt", parts[2]);
+  try {
+    const dage::ColmapModel m = dage::ReadColmapText(dir);
+    dage::ValidateColmapModel(m, dir);
+    (void)dage::ColmapMeanReprojectionError(m);
+  } catch (const dage::Error&) {
+  }
+  return 0;
+}
