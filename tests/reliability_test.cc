@@ -32,14 +32,14 @@ std::vector<std::string> Args(const std::string& ws) {
 
 std::string Join(const std::vector<std::string>& a) {
   std::string s;
-  for (size_t i = 1; i < a.size(); ++i) s += (i > 1 ? " " : "") + a[i];
+  for (size_t i = 0; i < a.size(); ++i) s += (i ? " " : "") + a[i];
   return s;
 }
 
 pid_t Spawn(const std::vector<std::string>& args) {
   const pid_t pid = fork();
   if (pid == 0) {
-    std::vector<char*> argv;
+    std::vector<char*> argv{const_cast<char*>("dage")};
     for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
     argv.push_back(nullptr);
     // Quiet: the parent only looks at the workspace.
@@ -141,7 +141,13 @@ TEST(Reliability, RandomKillsInEveryStageThenResumeGiveIdenticalOutputs) {
   std::string stages;
   for (const auto& s : killed_in) stages += s + " ";
   std::printf("[ reliability ] %d SIGKILLs, landing in stages: %s\n", kills, stages.c_str());
-  EXPECT_EQ(OutputChecksums(ws), reference) << "resumed outputs differ from the uninterrupted run";
+  const auto resumed = OutputChecksums(ws);
+  std::string differing;
+  for (const auto& [rel, sum] : reference)
+    if (!resumed.count(rel) || resumed.at(rel) != sum) differing += rel + " ";
+  for (const auto& [rel, sum] : resumed)
+    if (!reference.count(rel)) differing += rel + "(extra) ";
+  EXPECT_TRUE(differing.empty()) << "resumed outputs differ from the uninterrupted run: " << differing;
 }
 
 }  // namespace

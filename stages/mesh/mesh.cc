@@ -8,6 +8,7 @@
 #include <CGAL/Scale_space_reconstruction_3/Jet_smoother.h>
 #include <CGAL/Scale_space_surface_reconstruction_3.h>
 #include <CGAL/Surface_mesh.h>
+#include <CGAL/Random.h>
 #include <CGAL/poisson_surface_reconstruction.h>
 #include <CGAL/property_map.h>
 #include <spdlog/spdlog.h>
@@ -123,11 +124,42 @@ TriangleMesh Cleanup(const TriangleMesh& in, const PointCloud& cloud, double spa
   return out;
 }
 
+// Vertices in lexicographic order of position, each face rotated to start at its smallest index
+// (orientation kept), faces sorted. CGAL's mesher iterates sets ordered by handle addresses, so
+// the same surface can come out in another order depending on the process's allocation history;
+// this makes the written mesh a function of the surface alone.
+void CanonicalOrder(TriangleMesh& m) {
+  std::vector<int> order(m.vertices.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = int(i);
+  auto key = [&](int i) { return std::array<float, 3>{m.vertices[i].x(), m.vertices[i].y(), m.vertices[i].z()}; };
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return key(a) < key(b); });
+  std::vector<int> rank(order.size());
+  for (size_t r = 0; r < order.size(); ++r) rank[order[r]] = int(r);
+  TriangleMesh out;
+  for (int i : order) out.vertices.push_back(m.vertices[i]);
+  if (m.colors.size() == m.vertices.size())
+    for (int i : order) out.colors.push_back(m.colors[i]);
+  if (m.normals.size() == m.vertices.size())
+    for (int i : order) out.normals.push_back(m.normals[i]);
+  for (auto f : m.faces) {
+    for (auto& v : f) v = rank[v];
+    while (f[0] > f[1] || f[0] > f[2]) f = {f[1], f[2], f[0]};
+    out.faces.push_back(f);
+  }
+  std::sort(out.faces.begin(), out.faces.end());
+  m = std::move(out);
+}
+
 }  // namespace
 
 TriangleMesh ReconstructSurface(const PointCloud& cloud_in, const MeshOptions& opt, MeshReport* report) {
   MeshReport rep;
   if (cloud_in.size() < 100) Fail("", "the fused cloud has only " + std::to_string(cloud_in.size()) + " points, too few to mesh", "fuse more frames or lower --conf");
+  // CGAL's default random generator (seeded from the clock) and std::rand() (its spatial sort's
+  // shuffles; its state depends on what ran before in the process) are fixed so the same cloud
+  // gives the same mesh on every run, and a resumed run reproduces an uninterrupted one.
+  CGAL::get_default_random() = CGAL::Random(0);
+  std::srand(1);
   PointCloud cloud = cloud_in;
   if (!cloud.HasNormals() && opt.method == "poisson") EstimateNormals(cloud, 20, nullptr);
   const double spacing = MeanSpacing(cloud.points);
@@ -148,6 +180,8 @@ TriangleMesh ReconstructSurface(const PointCloud& cloud_in, const MeshOptions& o
     // exactly on an inserted one); a slightly different spacing gives another start.
     for (int attempt = 0; attempt < 3 && !ok; ++attempt) {
       sm.clear();
+      CGAL::get_default_random() = CGAL::Random(attempt);
+      std::srand(1u + unsigned(attempt));
       try {
         ok = CGAL::poisson_surface_reconstruction_delaunay(pts.begin(), pts.end(), CGAL::First_of_pair_property_map<PointNormal>(),
                                                            CGAL::Second_of_pair_property_map<PointNormal>(), sm,
@@ -180,6 +214,7 @@ TriangleMesh ReconstructSurface(const PointCloud& cloud_in, const MeshOptions& o
     Fail("--mesh", "unknown method '" + opt.method + "'", "use poisson, advancing-front, scale-space or grid");
   }
   TriangleMesh out = Cleanup(raw, cloud, spacing, opt, &rep);
+  CanonicalOrder(out);
   rep.vertices = out.vertices.size();
   rep.faces = out.faces.size();
   spdlog::info("mesh: {} raw faces, {} kept ({} far, {} long removed, {} components removed)", raw.faces.size(), out.faces.size(), rep.faces_removed_far,

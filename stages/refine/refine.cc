@@ -132,7 +132,9 @@ RefineReport RefinePrediction(const std::vector<Frame>& frames, Prediction& pred
   bo.huber_px = opt.huber_px;
   bo.refine_focal = opt.refine_focal;
   bo.fixed_image = 0;
-  bo.num_threads = std::max(1, omp_get_max_threads());
+  // One thread: multi-threaded Ceres reduces the cost in a run-dependent order, so results differ
+  // in the last bits from run to run, and a resumed run must reproduce an uninterrupted one.
+  bo.num_threads = 1;
   BundleReport b1 = BundleAdjust(r, bo);
   rep.rmse_before_px = b1.initial_rmse_px;
   // Drop observations that stay far off, then adjust again.

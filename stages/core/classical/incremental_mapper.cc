@@ -169,7 +169,9 @@ BundleOptions MakeBundleOptions(const MapperOptions& opt, int iterations) {
   b.max_iterations = iterations;
   b.huber_px = opt.huber_px;
   b.refine_focal = opt.refine_focal;
-  b.num_threads = std::max(1, omp_get_max_threads());
+  // One thread: multi-threaded Ceres reduces the cost in a run-dependent order, so results differ
+  // in the last bits from run to run, and a resumed run must reproduce an uninterrupted one.
+  b.num_threads = 1;
   return b;
 }
 

@@ -64,7 +64,7 @@ std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& f
     cv::Mat labels, centres;
     cv::setRNGSeed(1);
     cv::kmeans(sample, words, labels, cv::TermCriteria(cv::TermCriteria::COUNT, 8, 0), 1, cv::KMEANS_PP_CENTERS, centres);
-    std::srand(999u);
+    cvflann::seed_random(999u);
     cv::flann::Index voc(centres, cv::flann::KDTreeIndexParams(2));
     std::vector<std::vector<float>> tf(n, std::vector<float>(words, 0.f));
     std::vector<float> df(words, 0.f);
@@ -103,11 +103,12 @@ std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& f
 std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats, const std::vector<std::pair<int, int>>& pairs,
                                          const std::vector<Eigen::Matrix3d>& K, bool focal_known, const MatchingOptions& opt) {
   const int n = int(feats.size());
-  // FLANN's randomised trees draw from the global rand(): build them one by one from a fixed
-  // seed so matching (and the whole reconstruction) is the same on every run.
+  // FLANN's randomised trees draw from the calling thread's cv::theRNG() (std::rand() in other
+  // OpenCV builds), whose state depends on whatever ran before in the process: build them one by
+  // one from a fixed seed so matching (and the whole reconstruction) is the same on every run.
   std::vector<std::unique_ptr<cv::flann::Index>> index(n);
   for (int i = 0; i < n; ++i) {
-    std::srand(1000u + unsigned(i));
+    cvflann::seed_random(1000u + unsigned(i));
     if (feats[i].descriptors.rows >= 2)
       index[i] = std::make_unique<cv::flann::Index>(feats[i].descriptors, cv::flann::KDTreeIndexParams(4), cvflann::FLANN_DIST_L2);
   }
