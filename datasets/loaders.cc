@@ -3,6 +3,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -196,7 +198,13 @@ GroundTruth LoadTum(const std::string& dir, const SelectOptions& sel) {
     if (!InRange(idx, sel)) continue;
     const auto& g = gtp[gi].second;
     double v[7];
-    for (int k = 0; k < 7; ++k) v[k] = std::stod(g[k]);
+    for (int k = 0; k < 7; ++k) {
+      char* end = nullptr;
+      v[k] = std::strtod(g[k].c_str(), &end);
+      if (end == g[k].c_str() || *end || !std::isfinite(v[k]))
+        Fail(dir + "/groundtruth.txt", "pose at time " + std::to_string(gtp[gi].first) + " has a non-numeric value '" + g[k] + "'",
+             "each line must be: timestamp tx ty tz qx qy qz qw");
+    }
     Pose p;
     p.t = {v[0], v[1], v[2]};
     p.R = Eigen::Quaterniond(v[6], v[3], v[4], v[5]).normalized().toRotationMatrix();
@@ -471,12 +479,17 @@ GroundTruth LoadGroundTruth(const std::string& spec_in, SelectOptions sel) {
       const auto eq = kv.find('=');
       if (eq == std::string::npos) continue;
       const std::string k = kv.substr(0, eq), v = kv.substr(eq + 1);
-      if (k == "every") sel.every = std::stoi(v);
-      if (k == "frames") {
-        const auto dash = v.find('-');
-        sel.first = std::stoi(v.substr(0, dash));
-        if (dash != std::string::npos && dash + 1 < v.size()) sel.last = std::stoi(v.substr(dash + 1));
+      try {
+        if (k == "every") sel.every = std::stoi(v);
+        if (k == "frames") {
+          const auto dash = v.find('-');
+          sel.first = std::stoi(v.substr(0, dash));
+          if (dash != std::string::npos && dash + 1 < v.size()) sel.last = std::stoi(v.substr(dash + 1));
+        }
+      } catch (const std::exception&) {
+        Fail(spec_in, "option '" + kv + "' is not a number", "write ?every=N&frames=A-B with integers");
       }
+      if (sel.every < 1) Fail(spec_in, "every must be at least 1", "write ?every=N with N >= 1");
     }
     spec = spec.substr(0, q);
   }

@@ -26,12 +26,30 @@ Workspace::Workspace(std::string root) : root_(std::move(root)) {
   const std::string mpath = root_ + "/manifest.json";
   if (fs::exists(mpath)) {
     manifest_ = ReadJsonFile(mpath);
+    if (!manifest_.is_object()) Fail(mpath, "is not a JSON object", "delete it to start the workspace afresh");
+    if (manifest_.contains("manifest_version") && !manifest_["manifest_version"].is_number_integer())
+      Fail(mpath, "manifest_version is not an integer", "delete it to start the workspace afresh");
     const int v = manifest_.value("manifest_version", 0);
     if (v > kManifestVersion)
       Fail(mpath, "was written by a newer dage (manifest version " + std::to_string(v) + ", this build reads " +
                       std::to_string(kManifestVersion) + ")", "use that dage version or a fresh workspace folder");
     if (!manifest_.contains("stages") || !manifest_["stages"].is_object())
       Fail(mpath, "has no 'stages' object", "delete it to start the workspace afresh");
+    // Every field this class reads must have its type, so a damaged manifest is refused here
+    // with the file named rather than failing (or worse) deep inside a lookup.
+    for (const auto& [stage, st] : manifest_["stages"].items()) {
+      const std::string fix = "delete the workspace's manifest.json (every stage then re-runs)";
+      if (!st.is_object()) Fail(mpath, "stage '" + stage + "' is not an object", fix);
+      for (const char* f : {"status", "key", "finished", "why", "error", "version"})
+        if (st.contains(f) && !st[f].is_string() && !(std::string(f) == "version" && st[f].is_number()))
+          Fail(mpath, "stage '" + stage + "' field '" + f + "' has the wrong type", fix);
+      if (st.contains("outputs")) {
+        if (!st["outputs"].is_object()) Fail(mpath, "stage '" + stage + "' outputs is not an object", fix);
+        for (const auto& [rel, sum] : st["outputs"].items())
+          if (!sum.is_string() || rel.empty() || rel.find("..") != std::string::npos || rel[0] == '/')
+            Fail(mpath, "stage '" + stage + "' has a malformed output entry '" + rel + "'", fix);
+      }
+    }
   } else {
     manifest_ = {{"manifest_version", kManifestVersion}, {"dage_version", DAGE_VERSION}, {"stages", nlohmann::json::object()}};
   }
@@ -48,14 +66,14 @@ Workspace::Workspace(std::string root) : root_(std::move(root)) {
 void Workspace::Save() { WriteFileAtomically(root_ + "/manifest.json", manifest_.dump(1)); }
 
 bool Workspace::IsUpToDate(const std::string& stage, const std::string& key) const {
-  const auto& st = manifest_["stages"];
+  const auto& st = manifest_.at("stages");
   if (!st.contains(stage)) return false;
-  const auto& s = st[stage];
+  const auto& s = st.at(stage);
   if (s.value("key", "") != key) return false;
   const std::string status = s.value("status", "");
   if (status == "skipped") return true;
-  if (status != "done") return false;
-  for (const auto& [rel, sum] : s["outputs"].items()) {
+  if (status != "done" || !s.contains("outputs")) return false;
+  for (const auto& [rel, sum] : s.at("outputs").items()) {
     const std::string p = root_ + "/" + rel;
     if (!fs::exists(p) || Sha256File(p) != sum.get<std::string>()) return false;
   }
@@ -89,14 +107,15 @@ void Workspace::Invalidate(const std::string& stage) {
 }
 
 std::string Workspace::OutputDigest(const std::string& stage) const {
-  const auto& st = manifest_["stages"];
+  const auto& st = manifest_.at("stages");
   if (!st.contains(stage)) return "";
-  return Sha256Hex(st[stage].value("key", "") + st[stage]["outputs"].dump());
+  const auto& s = st.at(stage);
+  return Sha256Hex(s.value("key", "") + (s.contains("outputs") ? s.at("outputs").dump() : std::string("{}")));
 }
 
 std::string Workspace::Status(const std::string& stage) const {
-  const auto& st = manifest_["stages"];
-  return st.contains(stage) ? st[stage].value("status", "") : "";
+  const auto& st = manifest_.at("stages");
+  return st.contains(stage) ? st.at(stage).value("status", "") : "";
 }
 
 std::vector<std::string> ListStageFiles(const std::string& root, const std::string& stage) {

@@ -3,6 +3,9 @@
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <limits>
+#include <cmath>
+#include <algorithm>
 #include <sstream>
 
 #include "scene/atomic_file.h"
@@ -152,6 +155,13 @@ TriangleMesh ReadPlyMesh(const std::string& path) {
     const bool has_n = idx.count("nx") && idx.count("ny") && idx.count("nz");
     const bool has_c = idx.count("red") && idx.count("green") && idx.count("blue");
     if (is_vertex && !(idx.count("x") && idx.count("y") && idx.count("z"))) Fail(path, "PLY vertices lack x/y/z", "re-export the file");
+    // A declared count must fit in the bytes that are left (each row needs at least one byte per
+    // property in binary, two characters per value in ASCII): refuse before looping or reserving.
+    size_t min_row = 0;
+    for (const auto& p : e.props) min_row += ascii ? 2 : (p.is_list ? TypeSize(p.list_count_type) : TypeSize(p.type));
+    const size_t left = ascii ? bytes.size() - std::min(bytes.size(), data) : bytes.size() - std::min(bytes.size(), pos);
+    if (e.props.empty() && e.count > 0) Fail(path, "PLY element '" + e.name + "' has no properties", "re-export the file");
+    if (min_row > 0 && e.count > (left + 1) / min_row) Fail(path, "PLY element '" + e.name + "' declares more rows than the file holds (truncated?)", "re-export the file");
     if (is_vertex) {
       m.vertices.reserve(e.count);
       if (has_n) m.normals.reserve(e.count);
@@ -170,7 +180,7 @@ TriangleMesh ReadPlyMesh(const std::string& path) {
             cnt = ReadBinary(bytes.data() + pos, p.list_count_type);
             pos += TypeSize(p.list_count_type);
           }
-          if (cnt < 0 || cnt > 64) Fail(path, "bad PLY list length", "re-export the file");
+          if (!(cnt >= 0 && cnt <= 64)) Fail(path, "bad PLY list length", "re-export the file");
           for (int q = 0; q < int(cnt); ++q) {
             double v;
             if (ascii) { if (!(as >> v)) Fail(path, "truncated PLY data", "re-export the file"); }
@@ -179,6 +189,7 @@ TriangleMesh ReadPlyMesh(const std::string& path) {
               v = ReadBinary(bytes.data() + pos, p.type);
               pos += TypeSize(p.type);
             }
+            if (!(v >= 0 && v < 2147483647.0)) Fail(path, "PLY face has an invalid vertex index", "re-export the file");
             face.push_back(int(v));
           }
         } else {
@@ -191,9 +202,14 @@ TriangleMesh ReadPlyMesh(const std::string& path) {
         }
       }
       if (is_vertex) {
-        m.vertices.emplace_back(vals[idx["x"]], vals[idx["y"]], vals[idx["z"]]);
-        if (has_n) m.normals.emplace_back(vals[idx["nx"]], vals[idx["ny"]], vals[idx["nz"]]);
-        if (has_c) m.colors.push_back({uint8_t(vals[idx["red"]]), uint8_t(vals[idx["green"]]), uint8_t(vals[idx["blue"]])});
+        // double -> float beyond the float range is undefined: saturate to infinity instead.
+        auto f32 = [](double v) {
+          return std::isfinite(v) && std::fabs(v) > double(std::numeric_limits<float>::max()) ? (v > 0 ? 1.f : -1.f) * std::numeric_limits<float>::infinity() : float(v);
+        };
+        m.vertices.emplace_back(f32(vals[idx["x"]]), f32(vals[idx["y"]]), f32(vals[idx["z"]]));
+        if (has_n) m.normals.emplace_back(f32(vals[idx["nx"]]), f32(vals[idx["ny"]]), f32(vals[idx["nz"]]));
+        auto u8 = [](double v) { return uint8_t(std::isfinite(v) ? std::clamp(v, 0.0, 255.0) : 0.0); };
+        if (has_c) m.colors.push_back({u8(vals[idx["red"]]), u8(vals[idx["green"]]), u8(vals[idx["blue"]])});
       } else if (is_face) {
         for (size_t q = 1; q + 1 < face.size(); ++q) m.faces.push_back({face[0], face[q], face[q + 1]});
       }

@@ -151,3 +151,23 @@ TEST(Workspace, SigintStopsAtAFrameBoundaryWithAResumeHint) {
   ASSERT_EQ(test::RunDage("reconstruct " + Images() + " -o " + ws + " --until core --sparse-only", &out), 0) << out;
   EXPECT_NE(out.find("ingest  up-to-date"), std::string::npos) << out;
 }
+
+// A damaged manifest (found by the fuzzer: a stage without outputs was read through a dangling
+// reference) is refused with the file named, not followed.
+TEST(Workspace, DamagedManifestIsRefusedWithTheFileNamed) {
+  test::TempDir t("ws-bad");
+  fs::create_directories(t / "ws");
+  for (const std::string body : {R"({"manifest_version": 1, "stages": {"core": 3}})", R"({"manifest_version": "x", "stages": {}})",
+                                 R"({"manifest_version": 1, "stages": {"core": {"status": "done", "key": 5}}})",
+                                 R"({"manifest_version": 1, "stages": {"core": {"status": "done", "outputs": {"../../etc/passwd": "0"}}}})", "[1, 2]"}) {
+    WriteFileAtomically(t / "ws/manifest.json", body);
+    std::string out;
+    EXPECT_NE(test::RunDage("reconstruct " + Images() + " -o " + (t / "ws") + " --until ingest", &out), 0) << body;
+    EXPECT_NE(out.find("manifest.json"), std::string::npos) << out;
+  }
+  // A stage recorded without outputs is simply not up to date.
+  WriteFileAtomically(t / "ws/manifest.json", R"({"manifest_version": 1, "stages": {"ingest": {"status": "done", "key": "k"}}})");
+  std::string out;
+  EXPECT_EQ(test::RunDage("reconstruct " + Images() + " -o " + (t / "ws") + " --until ingest", &out), 0) << out;
+  EXPECT_NE(out.find("ingest  ran"), std::string::npos) << out;
+}

@@ -146,3 +146,23 @@ TEST(PredictionIo, RoundTripAndNaNRejection) {
     EXPECT_NE(std::string(e.what()).find("00000.points.npy"), std::string::npos) << e.what();
   }
 }
+
+// Inputs the fuzzers found: each must be a clean dage::Error, never a crash or a huge allocation.
+TEST(Ply, ImplausibleCountsAndValuesAreRefused) {
+  test::TempDir t("ply-bad");
+  auto expect_error = [&](const std::string& body, const std::string& needle) {
+    WriteFileAtomically(t / "x.ply", body);
+    try {
+      ReadPlyMesh(t / "x.ply");
+      ADD_FAILURE() << "accepted: " << body.substr(0, 80);
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  // 739 million faces declared in a 150-byte file (used to loop for minutes).
+  expect_error("ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nelement face 739321629\n"
+               "property list uchar int vertex_indices\nend_header\n0 0 0\n3 0 0 0\n", "more rows than the file holds");
+  expect_error("ply\nformat ascii 1.0\nelement junk 5000000000\nend_header\n", "no properties");
+  expect_error("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n"
+               "property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1e30\n", "invalid vertex index");
+}
