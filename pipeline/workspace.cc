@@ -75,7 +75,8 @@ bool Workspace::IsUpToDate(const std::string& stage, const std::string& key) con
   if (status != "done" || !s.contains("outputs")) return false;
   for (const auto& [rel, sum] : s.at("outputs").items()) {
     const std::string p = root_ + "/" + rel;
-    if (!fs::exists(p) || Sha256File(p) != sum.get<std::string>()) return false;
+    std::error_code ec;  // a name the file system cannot even look up is simply not there
+    if (!fs::is_regular_file(p, ec) || ec || Sha256File(p) != sum.get<std::string>()) return false;
   }
   return true;
 }

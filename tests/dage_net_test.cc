@@ -122,7 +122,8 @@ TEST_P(GoldenCase, FromPreprocessedInputsMatchesOfficialCode) {
   ExpectMatchesGolden(ref, RunFromPreprocessed(*m, ref, tokens), "from preprocessed inputs");
 }
 
-INSTANTIATE_TEST_SUITE_P(Tiny, GoldenCase, ::testing::Values(Case{"tiny-case1.safetensors", 1200}, Case{"tiny-case2.safetensors", 1400}));
+INSTANTIATE_TEST_SUITE_P(Tiny, GoldenCase, ::testing::Values(Case{"tiny-case1.safetensors", 1200}, Case{"tiny-case2.safetensors", 1400}),
+                         [](const ::testing::TestParamInfo<Case>& i) { return i.param.file.substr(5, 5); });
 
 TEST(DageNet, StreamSizesFollowTheOfficialRules) {
   StreamSizes s = ComputeStreamSizes(640, 480, 1200);

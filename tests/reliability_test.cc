@@ -1,7 +1,8 @@
-// Crash safety: `dage reconstruct` killed with SIGKILL at random points in its stages, then
+// Reliability: (1) `dage reconstruct` killed with SIGKILL at random points in its stages, then
 // resumed, must finish with outputs identical (SHA-256) to an uninterrupted run, never redoing a
-// stage that had finished.
+// stage that had finished; (2) the bad-input suite (25 cases through the command line).
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -16,6 +17,10 @@
 
 #include "scene/atomic_file.h"
 #include "scene/json_utils.h"
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
 #include "tests/test_util.h"
 
 namespace fs = std::filesystem;
@@ -148,6 +153,181 @@ TEST(Reliability, RandomKillsInEveryStageThenResumeGiveIdenticalOutputs) {
   for (const auto& [rel, sum] : resumed)
     if (!reference.count(rel)) differing += rel + "(extra) ";
   EXPECT_TRUE(differing.empty()) << "resumed outputs differ from the uninterrupted run: " << differing;
+}
+
+}  // namespace
+
+// ---- Bad-input suite: every case exits non-zero (no crash signal) with exactly one error line
+// naming the file or argument, and leaves no complete-looking output. ----------------------------
+
+namespace {
+
+struct BadCase {
+  std::string name, args, needle;
+  std::vector<std::string> must_not_exist;  // outputs that would look complete
+};
+
+void PutBe32(std::string& s, uint32_t v) {
+  for (int i = 3; i >= 0; --i) s.push_back(char((v >> (8 * i)) & 0xff));
+}
+uint32_t Crc32(const std::string& s) {
+  uint32_t c = 0xffffffffu;
+  for (unsigned char ch : s) {
+    c ^= ch;
+    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xedb88320u & (0u - (c & 1u)));
+  }
+  return ~c;
+}
+void WritePngHeaderOnly(const std::string& path, uint32_t w, uint32_t h) {
+  std::string png("\x89PNG\r\n\x1a\n", 8), ihdr = "IHDR";
+  PutBe32(ihdr, w);
+  PutBe32(ihdr, h);
+  ihdr += std::string("\x08\x02\x00\x00\x00", 5);
+  PutBe32(png, 13);
+  png += ihdr;
+  PutBe32(png, Crc32(ihdr));
+  PutBe32(png, 0);
+  png += "IEND";
+  PutBe32(png, Crc32("IEND"));
+  WriteFileAtomically(path, png);
+}
+cv::Mat Pattern(int w, int h) {
+  cv::Mat m(h, w, CV_8UC3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) m.at<cv::Vec3b>(y, x) = cv::Vec3b(uchar(x * 7 + y), uchar(y * 5), uchar((x ^ y) * 3));
+  return m;
+}
+std::string Folder(const test::TempDir& t, const std::string& name) {
+  fs::create_directories(t / name);
+  return t / name;
+}
+
+TEST(BadInput, EveryCaseFailsCleanlyWithOneLineNamingTheProblem) {
+  test::TempDir t("bad");
+  const std::string scene = test::CachedSceneDir(320, 240, 6);
+  const std::string cfg = test::SharedDir() + "/dage/tiny-config.json", weights = test::SharedDir() + "/dage/tiny-weights.safetensors";
+  const bool have_dage = test::HaveShared("dage/tiny-weights.safetensors");
+  std::vector<BadCase> cases;
+  auto ws = [&](const std::string& n) { return t / ("ws-" + n); };
+  auto recon = [&](const std::string& n, const std::string& input, const std::string& extra, const std::string& needle) {
+    cases.push_back({n, "reconstruct " + input + " -o " + ws(n) + " " + extra, needle, {ws(n) + "/ingest/frames.json", ws(n) + "/core/prediction.json"}});
+  };
+  recon("empty-folder", Folder(t, "empty"), "", "empty");
+  { const std::string d = Folder(t, "text"); std::ofstream(d + "/notes.txt") << "x"; recon("non-images", d, "", d); }
+  { const std::string d = Folder(t, "tjpg"); cv::imwrite(d + "/a.jpg", Pattern(64, 48)); std::string b = ReadFile(d + "/a.jpg");
+    WriteFileAtomically(d + "/a.jpg", b.substr(0, b.size() / 2)); recon("truncated-jpeg", d, "", "a.jpg"); }
+  { const std::string d = Folder(t, "tpng"); cv::imwrite(d + "/a.png", Pattern(64, 48)); std::string b = ReadFile(d + "/a.png");
+    WriteFileAtomically(d + "/a.png", b.substr(0, b.size() / 2)); recon("truncated-png", d, "", "a.png"); }
+  { const std::string d = Folder(t, "zero"); std::ofstream(d + "/z.png").close(); recon("zero-byte", d, "", "z.png"); }
+  { const std::string d = Folder(t, "one"); cv::imwrite(d + "/one.png", Pattern(1, 1)); recon("1x1", d, "", "one.png"); }
+  { const std::string d = Folder(t, "huge"); WritePngHeaderOnly(d + "/huge.png", 20000, 20000); recon("20000x20000", d, "", "20000x20000"); }
+  { const std::string d = Folder(t, "mixed"); cv::imwrite(d + "/a.png", Pattern(64, 48)); cv::imwrite(d + "/b.png", Pattern(80, 48));
+    recon("mixed-resolutions", d, "", "--camera per-frame"); }
+  WriteFileAtomically(t / "broken.mp4", "not a video at all");
+  recon("unopenable-video", t / "broken.mp4", "", "broken.mp4");
+  recon("conflicting-flags", scene + "/images", "--intrinsics 200,200,160,120 --camera per-frame", "--intrinsics");
+  WriteFileAtomically(t / "K.txt", "-262.5 262.5 160 120\n");
+  recon("negative-focal", scene + "/images", "--intrinsics " + (t / "K.txt"), "K.txt");
+  recon("unwritable-output", scene + "/images", "", "/proc/dage-ws");
+  cases.back().args = "reconstruct " + scene + "/images -o /proc/dage-ws/ws";
+  recon("unknown-core", scene + "/images", "--core magic", "--core");
+  recon("dage-core-without-weights", scene + "/images", "--core dage", "--weights");
+  { const std::string w = ws("newer-manifest"); fs::create_directories(w);
+    WriteFileAtomically(w + "/manifest.json", R"({"manifest_version": 99, "stages": {}})"); recon("newer-manifest", scene + "/images", "", "manifest.json"); }
+
+  // A finished sparse workspace to damage.
+  const std::string good = t / "good";
+  std::string out;
+  ASSERT_EQ(test::RunDage("reconstruct " + scene + "/images -o " + good + " --sparse-only --mesh none --until core", &out), 0) << out;
+  {
+    const std::string w = t / "nan-ws";
+    fs::copy(good, w, fs::copy_options::recursive);
+    // NaN into the first coordinate of the sparse points (npy v1: 10-byte preamble + header).
+    std::string b = ReadFile(w + "/core/sparse/points.npy");
+    const size_t hl = uint8_t(b[8]) | (size_t(uint8_t(b[9])) << 8);
+    const bool f64 = b.find("<f8") != std::string::npos;
+    if (f64) {
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      std::memcpy(&b[10 + hl], &nan, 8);
+    } else {
+      const float nan = std::numeric_limits<float>::quiet_NaN();
+      std::memcpy(&b[10 + hl], &nan, 4);
+    }
+    WriteFileAtomically(w + "/core/sparse/points.npy", b);
+    cases.push_back({"nan-in-prediction", "fuse " + w, "points.npy", {w + "/fuse/cloud.ply"}});
+  }
+  cases.push_back({"gt-with-fewer-frames", "eval " + good + " --gt " + scene + "?frames=0-2", "frames", {good + "/eval/summary.json"}});
+  {
+    // A COLMAP model whose point track names an image that does not exist.
+    const std::string m = Folder(t, "colmap");
+    WriteFileAtomically(m + "/cameras.txt", "1 PINHOLE 320 240 262.5 262.5 160 120\n");
+    WriteFileAtomically(m + "/images.txt", "1 1 0 0 0 0 0 0 1 00000.png\n10 20 1\n");
+    WriteFileAtomically(m + "/points3D.txt", "1 0 0 3 255 255 255 0.1 1 0 7 0\n");
+    cases.push_back({"colmap-dangling-track", "eval " + good + " --gt " + m, "points3D", {good + "/eval/summary.json"}});
+  }
+  if (have_dage) {
+    const std::string img = test::SharedDir() + "/datasets/templeSparseRing/templeSR0001.png";
+    auto net = [&](const std::string& n, const std::string& w, const std::string& extra, const std::string& needle) {
+      const std::string dump = t / (n + ".safetensors");
+      cases.push_back({n, "net --config " + cfg + " --section tiny --weights " + w + " --images " + img + " --dump " + dump + " " + extra, needle, {dump}});
+    };
+    const std::string full = ReadFile(weights);
+    WriteFileAtomically(t / "trunc.safetensors", full.substr(0, full.size() - 1000));
+    net("checkpoint-truncated", t / "trunc.safetensors", "", "trunc.safetensors");
+    // Rewrite the header: rename one key, change one shape, one dtype; poison one value.
+    uint64_t n = 0;
+    for (int i = 7; i >= 0; --i) n = (n << 8) | uint8_t(full[i]);
+    const std::string header = full.substr(8, n), data = full.substr(8 + n);
+    auto with_header = [&](const std::string& file, std::string h, const std::string& d) {
+      while (h.size() % 8) h.push_back(' ');
+      std::string s(8, '\0');
+      for (int i = 0; i < 8; ++i) s[i] = char((uint64_t(h.size()) >> (8 * i)) & 0xff);
+      WriteFileAtomically(t / file, s + h + d);
+      return t / file;
+    };
+    auto replaced = [&](std::string h, const std::string& a, const std::string& b) {
+      const auto p = h.find(a);
+      if (p != std::string::npos) h.replace(p, a.size(), b);
+      return h;
+    };
+    net("checkpoint-wrong-key", with_header("key.safetensors", replaced(header, "\"adapter.linear_out.bias\"", "\"adapter.linear_out.bogus\""), data), "",
+        "adapter.linear_out");
+    {
+      nlohmann::json h = nlohmann::json::parse(header);
+      h["hr_scale_head.4.bias"]["shape"] = {1, 1};
+      net("checkpoint-wrong-shape", with_header("shape.safetensors", h.dump(), data), "", "hr_scale_head.4.bias");
+      nlohmann::json g = nlohmann::json::parse(header);
+      g["hr_scale_head.4.bias"]["dtype"] = "I32";
+      net("checkpoint-wrong-dtype", with_header("dtype.safetensors", g.dump(), data), "", "hr_scale_head.4.bias");
+      nlohmann::json k = nlohmann::json::parse(header);
+      std::string d = data;
+      const uint64_t off = k["encoder.norm.weight"]["data_offsets"][0].get<uint64_t>();
+      const float nan = std::numeric_limits<float>::quiet_NaN();
+      std::memcpy(&d[off + 4], &nan, 4);
+      net("checkpoint-nan", with_header("nan.safetensors", header, d), "", "encoder.norm.weight");
+    }
+    net("config-does-not-match", weights, "--section full", "tiny-weights.safetensors");
+    cases.back().args = "net --config " + cfg + " --section full --weights " + weights + " --images " + img + " --dump " + (t / "cfg.safetensors");
+    net("device-cuda-without-cuda", weights, "--device cuda", "--device cuda");
+  } else {
+    std::fprintf(stderr, "\n*** ../shared/dage is absent: the checkpoint cases of the bad-input suite are NOT run ***\n\n");
+  }
+
+  ASSERT_GE(cases.size(), 20u);
+  for (const auto& c : cases) {
+    std::string o;
+    const int rc = test::RunDage(c.args, &o);
+    EXPECT_TRUE(rc > 0 && rc < 128) << c.name << ": exit " << rc << " (0 = accepted, >= 128 = crash signal)\n" << o;
+    int error_lines = 0;
+    std::istringstream ls(o);
+    std::string line, error;
+    while (std::getline(ls, line))
+      if (line.find("error") != std::string::npos) ++error_lines, error = line;
+    EXPECT_EQ(error_lines, 1) << c.name << ":\n" << o;
+    EXPECT_NE(error.find(c.needle), std::string::npos) << c.name << ": the error should name '" << c.needle << "':\n" << o;
+    for (const auto& p : c.must_not_exist) EXPECT_FALSE(fs::exists(p)) << c.name << " left " << p;
+  }
+  std::printf("[ bad input ] %zu cases\n", cases.size());
 }
 
 }  // namespace
