@@ -98,61 +98,76 @@ TEST(Reliability, RandomKillsInEveryStageThenResumeGiveIdenticalOutputs) {
   const auto reference = OutputChecksums(ref_ws);
   ASSERT_GT(reference.size(), 10u);
 
-  const std::string ws = t / "ws";
+  // Kill until at least 12 kills have landed; a workspace whose run completes is compared with
+  // the reference and a fresh one is started, so timing never decides how many kills happen.
   std::mt19937 rng(20261213);
-  std::uniform_real_distribution<double> frac(0.15, 0.85);
-  int kills = 0;
+  std::uniform_real_distribution<double> frac(0.0, 1.0);
+  int kills = 0, workspaces = 0;
   std::set<std::string> killed_in;
-  bool finished = false;
-  for (int attempt = 0; attempt < 40 && !finished; ++attempt) {
-    const auto before = FinishedStages(ws);
-    // Aim at a stage still to run, cycling through them; time offsets from the reference run.
-    std::vector<size_t> todo;
-    for (size_t i = 0; i < kStages.size(); ++i)
-      if (!before.count(kStages[i])) todo.push_back(i);
-    if (todo.empty()) break;
-    const bool last_try = kills >= 12;
-    const size_t target = todo[size_t(attempt) % todo.size()];
-    double delay = 0;
-    for (size_t i : todo)
-      if (i < target) delay += seconds[i];
-    delay += frac(rng) * seconds[target];
-    const pid_t pid = Spawn(Args(ws));
-    int status = 0;
-    if (!last_try) {
-      std::this_thread::sleep_for(std::chrono::duration<double>(delay));
-      kill(pid, SIGKILL);
-    }
-    waitpid(pid, &status, 0);
-    const auto after = FinishedStages(ws);
-    // A finished stage is never redone: its finish time and key survive every later run.
-    for (const auto& [stage, stamp] : before) EXPECT_EQ(after.count(stage) ? after.at(stage) : "", stamp) << stage << " was redone";
-    if (WIFSIGNALED(status)) {
-      ++kills;
-      for (const auto& s : kStages)
-        if (!after.count(s)) {
-          killed_in.insert(s);
-          break;
+  auto check_identical = [&](const std::string& ws) {
+    const auto resumed = OutputChecksums(ws);
+    std::string differing;
+    for (const auto& [rel, sum] : reference)
+      if (!resumed.count(rel) || resumed.at(rel) != sum) differing += rel + " ";
+    for (const auto& [rel, sum] : resumed)
+      if (!reference.count(rel)) differing += rel + "(extra) ";
+    EXPECT_TRUE(differing.empty()) << ws << ": resumed outputs differ from the uninterrupted run: " << differing;
+  };
+  for (int attempt = 0; attempt < 80 && kills < 12; ++workspaces) {
+    const std::string ws = t / ("ws" + std::to_string(workspaces));
+    for (bool done = false; !done && attempt < 80; ++attempt) {
+      const auto before = FinishedStages(ws);
+      // Aim at a stage still to run, cycling through them: wait until its "<stage>.partial"
+      // folder appears, then kill within the first half of its reference duration.
+      std::vector<size_t> todo;
+      for (size_t i = 0; i < kStages.size(); ++i)
+        if (!before.count(kStages[i])) todo.push_back(i);
+      const size_t target = todo.empty() ? 0 : todo[size_t(attempt) % todo.size()];
+      const bool no_kill = kills >= 12 || todo.empty();
+      const pid_t pid = Spawn(Args(ws));
+      int status = 0;
+      bool reaped = false;
+      if (!no_kill) {
+        const std::string partial = ws + "/" + kStages[target] + ".partial";
+        while (!fs::exists(partial) && !reaped) {
+          reaped = waitpid(pid, &status, WNOHANG) == pid;
+          std::this_thread::sleep_for(std::chrono::milliseconds(1));
         }
-    } else {
-      ASSERT_TRUE(WIFEXITED(status));
-      ASSERT_EQ(WEXITSTATUS(status), 0) << "a resumed run failed";
-      finished = true;
+        if (!reaped) {
+          std::this_thread::sleep_for(std::chrono::duration<double>(frac(rng) * 0.5 * seconds[target]));
+          kill(pid, SIGKILL);
+        }
+      }
+      if (!reaped) waitpid(pid, &status, 0);
+      const auto after = FinishedStages(ws);
+      // A finished stage is never redone: its finish time and key survive every later run.
+      for (const auto& [stage, stamp] : before) EXPECT_EQ(after.count(stage) ? after.at(stage) : "", stamp) << stage << " was redone";
+      if (WIFSIGNALED(status)) {
+        ++kills;
+        for (const auto& s : kStages)
+          if (!after.count(s)) {
+            killed_in.insert(s);
+            break;
+          }
+      } else {
+        ASSERT_TRUE(WIFEXITED(status));
+        ASSERT_EQ(WEXITSTATUS(status), 0) << "a resumed run failed";
+        check_identical(ws);
+        done = true;
+      }
+    }
+    if (kills >= 12) {
+      // Let the last workspace finish, then compare it too.
+      std::string out;
+      ASSERT_EQ(test::RunDage(Join(Args(ws)), &out), 0) << out;
+      check_identical(ws);
     }
   }
-  ASSERT_TRUE(finished) << "the run never finished after " << kills << " kills";
-  EXPECT_GE(kills, 10);
-  EXPECT_GE(killed_in.size(), 4u) << "kills landed in too few stages";
+  EXPECT_GE(kills, 12);
+  EXPECT_GE(killed_in.size(), 5u) << "kills landed in too few stages";
   std::string stages;
   for (const auto& s : killed_in) stages += s + " ";
-  std::printf("[ reliability ] %d SIGKILLs, landing in stages: %s\n", kills, stages.c_str());
-  const auto resumed = OutputChecksums(ws);
-  std::string differing;
-  for (const auto& [rel, sum] : reference)
-    if (!resumed.count(rel) || resumed.at(rel) != sum) differing += rel + " ";
-  for (const auto& [rel, sum] : resumed)
-    if (!reference.count(rel)) differing += rel + "(extra) ";
-  EXPECT_TRUE(differing.empty()) << "resumed outputs differ from the uninterrupted run: " << differing;
+  std::printf("[ reliability ] %d SIGKILLs over %d workspaces, landing in stages: %s\n", kills, workspaces, stages.c_str());
 }
 
 }  // namespace
