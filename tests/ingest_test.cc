@@ -22,32 +22,6 @@ cv::Mat Pattern(int w, int h, int type = CV_8UC3) {
   return m;
 }
 
-uint32_t Crc32(const std::string& s) {
-  uint32_t c = 0xffffffffu;
-  for (unsigned char b : s) {
-    c ^= b;
-    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xedb88320u & (0u - (c & 1u)));
-  }
-  return ~c;
-}
-void PutBe32(std::string& s, uint32_t v) {
-  for (int k = 3; k >= 0; --k) s.push_back(char((v >> (8 * k)) & 0xff));
-}
-// A PNG whose header claims w x h pixels but holds no image data.
-void WriteHugePngHeader(const std::string& path, uint32_t w, uint32_t h) {
-  std::string png("\x89PNG\r\n\x1a\n", 8), ihdr = "IHDR";
-  PutBe32(ihdr, w);
-  PutBe32(ihdr, h);
-  ihdr += std::string("\x08\x02\x00\x00\x00", 5);
-  PutBe32(png, 13);
-  png += ihdr;
-  PutBe32(png, Crc32(ihdr));
-  PutBe32(png, 0);
-  png += "IEND";
-  PutBe32(png, Crc32("IEND"));
-  WriteFileAtomically(path, png);
-}
-
 std::string IngestError(const std::string& input, IngestOptions opt = {}) {
   test::TempDir out("ingest-out");
   try {
@@ -154,7 +128,7 @@ TEST(Ingest, BadInputsNameTheFile) {
   EXPECT_NE(e.find("zero-byte"), std::string::npos) << e;
   e = single("tiny", "one.png", [](const std::string& p) { cv::imwrite(p, Pattern(1, 1)); });
   EXPECT_NE(e.find("one.png: is only 1x1"), std::string::npos) << e;
-  e = single("huge", "huge.png", [](const std::string& p) { WriteHugePngHeader(p, 20000, 20000); });
+  e = single("huge", "huge.png", [](const std::string& p) { test::WritePngHeaderOnly(p, 20000, 20000); });
   EXPECT_NE(e.find("20000x20000"), std::string::npos) << e;
   e = single("garbage", "noise.jpg", [](const std::string& p) { WriteFileAtomically(p, std::string(5000, '\x42')); });
   EXPECT_NE(e.find("noise.jpg"), std::string::npos) << e;

@@ -182,30 +182,6 @@ struct BadCase {
   std::vector<std::string> must_not_exist;  // outputs that would look complete
 };
 
-void PutBe32(std::string& s, uint32_t v) {
-  for (int i = 3; i >= 0; --i) s.push_back(char((v >> (8 * i)) & 0xff));
-}
-uint32_t Crc32(const std::string& s) {
-  uint32_t c = 0xffffffffu;
-  for (unsigned char ch : s) {
-    c ^= ch;
-    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xedb88320u & (0u - (c & 1u)));
-  }
-  return ~c;
-}
-void WritePngHeaderOnly(const std::string& path, uint32_t w, uint32_t h) {
-  std::string png("\x89PNG\r\n\x1a\n", 8), ihdr = "IHDR";
-  PutBe32(ihdr, w);
-  PutBe32(ihdr, h);
-  ihdr += std::string("\x08\x02\x00\x00\x00", 5);
-  PutBe32(png, 13);
-  png += ihdr;
-  PutBe32(png, Crc32(ihdr));
-  PutBe32(png, 0);
-  png += "IEND";
-  PutBe32(png, Crc32("IEND"));
-  WriteFileAtomically(path, png);
-}
 cv::Mat Pattern(int w, int h) {
   cv::Mat m(h, w, CV_8UC3);
   for (int y = 0; y < h; ++y)
@@ -235,7 +211,7 @@ TEST(BadInput, EveryCaseFailsCleanlyWithOneLineNamingTheProblem) {
     WriteFileAtomically(d + "/a.png", b.substr(0, b.size() / 2)); recon("truncated-png", d, "", "a.png"); }
   { const std::string d = Folder(t, "zero"); std::ofstream(d + "/z.png").close(); recon("zero-byte", d, "", "z.png"); }
   { const std::string d = Folder(t, "one"); cv::imwrite(d + "/one.png", Pattern(1, 1)); recon("1x1", d, "", "one.png"); }
-  { const std::string d = Folder(t, "huge"); WritePngHeaderOnly(d + "/huge.png", 20000, 20000); recon("20000x20000", d, "", "20000x20000"); }
+  { const std::string d = Folder(t, "huge"); test::WritePngHeaderOnly(d + "/huge.png", 20000, 20000); recon("20000x20000", d, "", "20000x20000"); }
   { const std::string d = Folder(t, "mixed"); cv::imwrite(d + "/a.png", Pattern(64, 48)); cv::imwrite(d + "/b.png", Pattern(80, 48));
     recon("mixed-resolutions", d, "", "--camera per-frame"); }
   WriteFileAtomically(t / "broken.mp4", "not a video at all");

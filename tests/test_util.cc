@@ -1,5 +1,7 @@
 #include "tests/test_util.h"
 
+#include "scene/atomic_file.h"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -125,6 +127,34 @@ int RunDage(const std::string& args, std::string* out) {
   if (out) *out = all;
   if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+namespace {
+uint32_t Crc32(const std::string& s) {
+  uint32_t c = 0xffffffffu;
+  for (unsigned char b : s) {
+    c ^= b;
+    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xedb88320u & (0u - (c & 1u)));
+  }
+  return ~c;
+}
+void PutBe32(std::string& s, uint32_t v) {
+  for (int k = 3; k >= 0; --k) s.push_back(char((v >> (8 * k)) & 0xff));
+}
+}  // namespace
+
+void WritePngHeaderOnly(const std::string& path, uint32_t w, uint32_t h) {
+  std::string png("\x89PNG\r\n\x1a\n", 8), ihdr = "IHDR";
+  PutBe32(ihdr, w);
+  PutBe32(ihdr, h);
+  ihdr += std::string("\x08\x02\x00\x00\x00", 5);
+  PutBe32(png, 13);
+  png += ihdr;
+  PutBe32(png, Crc32(ihdr));
+  PutBe32(png, 0);
+  png += "IEND";
+  PutBe32(png, Crc32("IEND"));
+  WriteFileAtomically(path, png);
 }
 
 }  // namespace dage::test

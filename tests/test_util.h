@@ -56,4 +56,7 @@ inline std::vector<Frame> FramesOf(const SyntheticScene& sc) { return FramesFrom
 // Runs the dage binary with arguments; returns the exit code; output captured into *out.
 int RunDage(const std::string& args, std::string* out = nullptr);
 
+// A PNG whose header claims w x h pixels but holds no image data (tests refusing before allocating).
+void WritePngHeaderOnly(const std::string& path, uint32_t w, uint32_t h);
+
 }  // namespace dage::test
