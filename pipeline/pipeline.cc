@@ -260,9 +260,9 @@ std::vector<StageOutcome> RunPipeline(const PipelineOptions& opt) {
       ws.MarkFailed(stage, e.what());
       throw;
     }
-    ws.MarkDone(stage, key, params, ListStageFiles(ws.Root(), stage));
-    out.status = "ran";
     out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    ws.MarkDone(stage, key, params, ListStageFiles(ws.Root(), stage), out.seconds);
+    out.status = "ran";
     outcomes.push_back(out);
     upstream += "|" + ws.OutputDigest(stage);
   }

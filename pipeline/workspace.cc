@@ -82,11 +82,11 @@ bool Workspace::IsUpToDate(const std::string& stage, const std::string& key) con
 }
 
 void Workspace::MarkDone(const std::string& stage, const std::string& key, const nlohmann::json& params,
-                         const std::vector<std::string>& outputs) {
+                         const std::vector<std::string>& outputs, double seconds) {
   nlohmann::json outs = nlohmann::json::object();
   for (const auto& rel : outputs) outs[rel] = Sha256File(root_ + "/" + rel);
   manifest_["stages"][stage] = {{"status", "done"}, {"key", key}, {"params", params}, {"version", DAGE_VERSION},
-                                {"finished", Now()}, {"outputs", outs}};
+                                {"finished", Now()}, {"seconds", seconds}, {"outputs", outs}};
   Save();
 }
 

@@ -22,7 +22,7 @@ class Workspace {
   bool IsUpToDate(const std::string& stage, const std::string& key) const;
   // Records a finished stage; outputs are paths relative to the root. Writes the manifest.
   void MarkDone(const std::string& stage, const std::string& key, const nlohmann::json& params,
-                const std::vector<std::string>& outputs);
+                const std::vector<std::string>& outputs, double seconds = 0.0);
   void MarkSkipped(const std::string& stage, const std::string& key, const std::string& why);
   void MarkFailed(const std::string& stage, const std::string& message);
   void Invalidate(const std::string& stage);

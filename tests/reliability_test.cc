@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <signal.h>
+#include <poll.h>
+#include <sys/inotify.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -32,7 +34,9 @@ const std::vector<std::string> kStages = {"ingest", "core", "refine", "fuse", "m
 
 std::vector<std::string> Args(const std::string& ws) {
   const std::string scene = test::CachedSceneDir(320, 240, 6);
-  return {"reconstruct", scene + "/images", "-o", ws, "--refine", "--format", "colmap-bin,colmap-txt,ply", "--gt", scene};
+  // Half-resolution depth and a coarser voxel keep one full run near 12 s; every stage still runs.
+  return {"reconstruct", scene + "/images", "-o", ws, "--refine", "--format", "colmap-bin,colmap-txt,ply", "--gt", scene,
+          "--mvs-scale", "0.5", "--voxel", "0.01"};
 }
 
 std::string Join(const std::vector<std::string>& a) {
@@ -81,29 +85,72 @@ std::map<std::string, std::string> FinishedStages(const std::string& ws) {
   return out;
 }
 
+// Seconds each finished stage took, as the manifest records them.
+std::map<std::string, double> StageSeconds(const std::string& ws) {
+  std::map<std::string, double> out;
+  const auto m = ReadJsonFile(ws + "/manifest.json");
+  for (const auto& [stage, s] : m["stages"].items()) out[stage] = s.value("seconds", 0.0);
+  return out;
+}
+
+// Watches a workspace folder for the creation of one stage's "<stage>.partial" folder (the first
+// thing a stage does), so a kill can be aimed at a point inside that stage however short it is:
+// inotify wakes us within microseconds, where polling the file system missed stages of a few ms.
+class PartialWatcher {
+ public:
+  explicit PartialWatcher(const std::string& dir) : fd_(inotify_init1(IN_NONBLOCK | IN_CLOEXEC)) {
+    if (fd_ >= 0) wd_ = inotify_add_watch(fd_, dir.c_str(), IN_CREATE | IN_MOVED_TO);
+  }
+  ~PartialWatcher() {
+    if (fd_ >= 0) close(fd_);
+  }
+  bool ok() const { return fd_ >= 0 && wd_ >= 0; }
+  // Waits until `name` is created in the folder or the child exits; true when it was created.
+  bool WaitFor(const std::string& name, pid_t child, int* status, bool* reaped) {
+    alignas(inotify_event) char buf[4096];
+    for (;;) {
+      pollfd p{fd_, POLLIN, 0};
+      if (poll(&p, 1, 5) > 0) {
+        const ssize_t n = read(fd_, buf, sizeof(buf));
+        for (ssize_t off = 0; off < n;) {
+          const auto* ev = reinterpret_cast<const inotify_event*>(buf + off);
+          if (ev->len && name == ev->name) return true;
+          off += ssize_t(sizeof(inotify_event) + ev->len);
+        }
+      }
+      if (waitpid(child, status, WNOHANG) == child) {
+        *reaped = true;
+        return false;
+      }
+    }
+  }
+
+ private:
+  int fd_ = -1, wd_ = -1;
+};
+
 TEST(Reliability, RandomKillsInEveryStageThenResumeGiveIdenticalOutputs) {
   test::TempDir t("kill");
-  // Reference: an uninterrupted run, timed stage by stage (--until), to aim the kills.
+  // Reference: an uninterrupted run; its manifest says how long each stage took, to aim the kills.
   const std::string ref_ws = t / "ref";
-  std::vector<double> seconds;
-  for (const auto& s : kStages) {
-    auto a = Args(ref_ws);
-    a.push_back("--until");
-    a.push_back(s);
-    const auto t0 = std::chrono::steady_clock::now();
+  {
     std::string out;
-    ASSERT_EQ(test::RunDage(Join(a), &out), 0) << out;
-    seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    ASSERT_EQ(test::RunDage(Join(Args(ref_ws)), &out), 0) << out;
   }
   const auto reference = OutputChecksums(ref_ws);
   ASSERT_GT(reference.size(), 10u);
+  const auto ref_seconds = StageSeconds(ref_ws);
+  for (const auto& s : kStages) ASSERT_GT(ref_seconds.count(s) ? ref_seconds.at(s) : 0.0, 0.0) << s << " has no recorded duration";
 
-  // Kill until at least 12 kills have landed; a workspace whose run completes is compared with
-  // the reference and a fresh one is started, so timing never decides how many kills happen.
+  // Each attempt aims at one stage still to run (cycling through them, favouring stages not yet
+  // hit): it waits for the stage's .partial folder, then kills at a uniformly random point of the
+  // stage's reference duration. A workspace whose run completes is compared with the reference and
+  // a fresh one started, until every stage has been hit and at least 12 kills have landed.
   std::mt19937 rng(20261213);
   std::uniform_real_distribution<double> frac(0.0, 1.0);
   int kills = 0, workspaces = 0;
-  std::set<std::string> killed_in;
+  std::map<std::string, int> killed_in;
+  auto all_hit = [&] { return killed_in.size() == kStages.size() && kills >= 12; };
   auto check_identical = [&](const std::string& ws) {
     const auto resumed = OutputChecksums(ws);
     std::string differing;
@@ -113,33 +160,36 @@ TEST(Reliability, RandomKillsInEveryStageThenResumeGiveIdenticalOutputs) {
       if (!reference.count(rel)) differing += rel + "(extra) ";
     EXPECT_TRUE(differing.empty()) << ws << ": resumed outputs differ from the uninterrupted run: " << differing;
   };
-  for (int attempt = 0; attempt < 80 && kills < 12; ++workspaces) {
+  int attempt = 0;
+  for (; attempt < 150 && !all_hit(); ++workspaces) {
     const std::string ws = t / ("ws" + std::to_string(workspaces));
-    for (bool done = false; !done && attempt < 80; ++attempt) {
+    fs::create_directories(ws);
+    for (bool done = false; !done && attempt < 150; ++attempt) {
       const auto before = FinishedStages(ws);
-      // Aim at a stage still to run, cycling through them: wait until its "<stage>.partial"
-      // folder appears, then kill within the first half of its reference duration.
-      std::vector<size_t> todo;
+      std::vector<size_t> todo, unhit;
       for (size_t i = 0; i < kStages.size(); ++i)
-        if (!before.count(kStages[i])) todo.push_back(i);
-      const size_t target = todo.empty() ? 0 : todo[size_t(attempt) % todo.size()];
-      const bool no_kill = kills >= 12 || todo.empty();
+        if (!before.count(kStages[i])) {
+          todo.push_back(i);
+          if (!killed_in.count(kStages[i])) unhit.push_back(i);
+        }
+      // While some stage has never been hit, aim only at such stages; a workspace with none of
+      // them left runs to completion (and is compared) so a fresh one can start.
+      const bool every_stage_hit = killed_in.size() == kStages.size();
+      const auto& pool = every_stage_hit ? todo : unhit;
+      const bool aim = !all_hit() && !pool.empty();
+      const size_t target = aim ? pool[size_t(attempt) % pool.size()] : 0;
+      const std::string partial_name = kStages[target] + ".partial";
       // A killed run leaves its stage's .partial folder behind (the next run discards it when the
-      // stage starts); remove it first so its presence means the target stage has started.
-      if (!todo.empty()) fs::remove_all(ws + "/" + kStages[target] + ".partial");
+      // stage starts); remove it first so its creation means the target stage has started.
+      if (aim) fs::remove_all(ws + "/" + partial_name);
+      PartialWatcher watcher(ws);
+      ASSERT_TRUE(watcher.ok()) << "inotify unavailable";
       const pid_t pid = Spawn(Args(ws));
       int status = 0;
       bool reaped = false;
-      if (!no_kill) {
-        const std::string partial = ws + "/" + kStages[target] + ".partial";
-        while (!fs::exists(partial) && !reaped) {
-          reaped = waitpid(pid, &status, WNOHANG) == pid;
-          std::this_thread::sleep_for(std::chrono::milliseconds(1));
-        }
-        if (!reaped) {
-          std::this_thread::sleep_for(std::chrono::duration<double>(frac(rng) * 0.5 * seconds[target]));
-          kill(pid, SIGKILL);
-        }
+      if (aim && watcher.WaitFor(partial_name, pid, &status, &reaped)) {
+        std::this_thread::sleep_for(std::chrono::duration<double>(frac(rng) * ref_seconds.at(kStages[target])));
+        kill(pid, SIGKILL);
       }
       if (!reaped) waitpid(pid, &status, 0);
       const auto after = FinishedStages(ws);
@@ -147,9 +197,10 @@ TEST(Reliability, RandomKillsInEveryStageThenResumeGiveIdenticalOutputs) {
       for (const auto& [stage, stamp] : before) EXPECT_EQ(after.count(stage) ? after.at(stage) : "", stamp) << stage << " was redone";
       if (WIFSIGNALED(status)) {
         ++kills;
+        // The kill landed in the first stage not finished afterwards.
         for (const auto& s : kStages)
           if (!after.count(s)) {
-            killed_in.insert(s);
+            ++killed_in[s];
             break;
           }
       } else {
@@ -159,19 +210,19 @@ TEST(Reliability, RandomKillsInEveryStageThenResumeGiveIdenticalOutputs) {
         done = true;
       }
     }
-    if (kills >= 12) {
-      // Let the last workspace finish, then compare it too.
-      std::string out;
-      ASSERT_EQ(test::RunDage(Join(Args(ws)), &out), 0) << out;
-      check_identical(ws);
-    }
   }
-  EXPECT_GE(kills, 12);
-  // 3-5 of the 7 stages per run (3 under CI load): the short stages are often over before the kill.
-  EXPECT_GE(killed_in.size(), 3u) << "kills landed in too few stages";
+  // The last workspace may have been left killed: let it finish and compare it too.
+  {
+    const std::string ws = t / ("ws" + std::to_string(workspaces - 1));
+    std::string out;
+    ASSERT_EQ(test::RunDage(Join(Args(ws)), &out), 0) << out;
+    check_identical(ws);
+  }
   std::string stages;
-  for (const auto& s : killed_in) stages += s + " ";
-  std::printf("[ reliability ] %d SIGKILLs over %d workspaces, landing in stages: %s\n", kills, workspaces, stages.c_str());
+  for (const auto& [s, n] : killed_in) stages += s + ":" + std::to_string(n) + " ";
+  std::printf("[ reliability ] %d SIGKILLs in %d attempts over %d workspaces, per stage: %s\n", kills, attempt, workspaces, stages.c_str());
+  EXPECT_GE(kills, 12);
+  EXPECT_EQ(killed_in.size(), kStages.size()) << "kills did not land in every stage: " << stages;
 }
 
 }  // namespace
