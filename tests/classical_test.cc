@@ -2,12 +2,14 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <opencv2/features2d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "datasets/loaders.h"
 #include "scene/error.h"
 #include "stages/core/classical/classical_core.h"
+#include "stages/core/classical/features.h"
 #include "stages/eval/metrics.h"
 #include "stages/ingest/ingest.h"
 #include "tests/test_util.h"
@@ -53,6 +55,37 @@ std::string CoreError(const std::vector<Frame>& frames, ClassicalOptions opt = {
   return "";
 }
 }  // namespace
+
+// Keypoint positions are unbiased: a feature at x in an image is at W-1-x in the image rotated
+// by 180 degrees, so the mean of x + x' - (W-1) over matched features is twice the systematic
+// offset (OpenCV's own is +0.25 px per axis). Checked at full size and through the downscale.
+double MeanKeypointBias(const cv::Mat& rgb, int max_image_size) {
+  FeatureOptions fo;
+  fo.max_image_size = max_image_size;
+  cv::Mat flipped;
+  cv::flip(rgb, flipped, -1);
+  const ImageFeatures a = ExtractFeatures(rgb, fo), b = ExtractFeatures(flipped, fo);
+  cv::BFMatcher matcher(cv::NORM_L2, true);
+  std::vector<cv::DMatch> matches;
+  matcher.match(a.descriptors, b.descriptors, matches);
+  double sum = 0;
+  int n = 0;
+  for (const auto& m : matches) {
+    const Eigen::Vector2d e = a.keypoints[m.queryIdx] + b.keypoints[m.trainIdx] - Eigen::Vector2d(rgb.cols - 1, rgb.rows - 1);
+    if (e.cwiseAbs().maxCoeff() > 2.0) continue;  // a wrong match
+    sum += 0.25 * (e.x() + e.y());
+    ++n;
+  }
+  EXPECT_GT(n, 200) << "too few flip matches to measure the bias";
+  return n ? sum / n : 1e9;
+}
+
+TEST(ClassicalFeatures, KeypointPositionsHaveNoSystematicOffset) {
+  const auto& sc = test::CachedScene(640, 480, 6);
+  const double full = MeanKeypointBias(sc.images[0], 4000), down = MeanKeypointBias(sc.images[0], 400);
+  EXPECT_LT(std::abs(full), 0.02) << "mean keypoint offset " << full << " px at full size";
+  EXPECT_LT(std::abs(down), 0.03) << "mean keypoint offset " << down << " px through a 0.625x downscale";
+}
 
 TEST(ClassicalSynthetic, PosesAndDenseDepth) {
   const auto& sc = test::CachedScene(320, 240, 10);

@@ -1,7 +1,10 @@
 // Refine, fuse and mesh on synthetic predictions (ground truth plus controlled noise).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <random>
 
 #include "fusion/cloud_ops.h"
 #include "stages/eval/metrics.h"
@@ -53,31 +56,63 @@ TEST(Fuse, PoseNoiseWithIcp) {
   EXPECT_LT(m.completeness_mean, 0.01 * ext) << m.completeness_mean;
 }
 
-TEST(Mesh, PoissonOfTheFusedCloud) {
+// Area-uniform samples of a mesh's faces (deterministic), so big flat triangles weigh what they cover.
+PointCloud SampleSurface(const TriangleMesh& m, size_t n) {
+  std::vector<double> cum;
+  double total = 0;
+  for (const auto& f : m.faces) {
+    total += 0.5 * (m.vertices[f[1]] - m.vertices[f[0]]).cross(m.vertices[f[2]] - m.vertices[f[0]]).norm();
+    cum.push_back(total);
+  }
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> U(0, 1);
+  PointCloud out;
+  for (size_t k = 0; k < n && total > 0; ++k) {
+    const size_t f = std::min(cum.size() - 1, size_t(std::lower_bound(cum.begin(), cum.end(), U(rng) * total) - cum.begin()));
+    double a = U(rng), b = U(rng);
+    if (a + b > 1) { a = 1 - a; b = 1 - b; }
+    const auto& t = m.faces[f];
+    out.points.push_back(m.vertices[t[0]] + float(a) * (m.vertices[t[1]] - m.vertices[t[0]]) + float(b) * (m.vertices[t[2]] - m.vertices[t[0]]));
+  }
+  return out;
+}
+
+class MeshMethods : public ::testing::TestWithParam<std::string> {};
+
+// Each CGAL method on the fused cloud of noise-free synthetic predictions: mean distance of the
+// mesh to the ground-truth surface below 0.5 % of the extent, of the surface to the mesh below
+// 1 % (no holes punched by cleanup), and after cleanup no face farther than 2 % from the cloud.
+TEST_P(MeshMethods, SurfaceOfTheFusedSyntheticCloud) {
   const auto& sc = test::CachedScene(320, 240, 10);
   Prediction p = test::PredictionFromScene(sc);
   FuseOptions fo;
   const PointCloud cloud = FusePrediction(test::FramesOf(sc), p, fo, nullptr);
   MeshOptions mo;
+  mo.method = GetParam();
   MeshReport rep;
   const TriangleMesh mesh = ReconstructSurface(cloud, mo, &rep);
   ASSERT_GT(mesh.faces.size(), 1000u);
   const double ext = sc.Extent();
-  // Mean distance of mesh samples (vertices and face centroids) to the GT surface.
-  PointCloud samples;
-  for (const auto& f : mesh.faces) samples.points.push_back((mesh.vertices[f[0]] + mesh.vertices[f[1]] + mesh.vertices[f[2]]) / 3.f);
+  const PointCloud samples = SampleSurface(mesh, 200000);
   const auto m = EvaluateClouds(samples, sc.surface, 0.005 * ext);
-  EXPECT_LT(m.accuracy_mean, 0.005 * ext) << m.accuracy_mean;
-  // No face farther than 2 % of the extent from the input cloud.
+  RecordProperty("accuracy_rel", std::to_string(m.accuracy_mean / ext));
+  RecordProperty("completeness_rel", std::to_string(m.completeness_mean / ext));
+  EXPECT_LT(m.accuracy_mean, 0.005 * ext) << mo.method << " accuracy " << m.accuracy_mean;
+  EXPECT_LT(m.completeness_mean, 0.01 * ext) << mo.method << " completeness " << m.completeness_mean;
   NearestNeighbours nn(cloud.points);
   float worst = 0;
-  for (const auto& c : samples.points) {
+  for (const auto& f : mesh.faces) {
     float d;
-    nn.Nearest(c, &d);
+    nn.Nearest((mesh.vertices[f[0]] + mesh.vertices[f[1]] + mesh.vertices[f[2]]) / 3.f, &d);
     worst = std::max(worst, d);
   }
-  EXPECT_LT(worst, 0.02 * ext);
+  EXPECT_LT(worst, 0.02 * ext) << mo.method;
+  std::printf("[ mesh ] %s: %zu faces, accuracy %.5f, completeness %.5f of the extent, worst face %.5f\n", mo.method.c_str(), mesh.faces.size(),
+              m.accuracy_mean / ext, m.completeness_mean / ext, worst / ext);
 }
+
+INSTANTIATE_TEST_SUITE_P(Cgal, MeshMethods, ::testing::Values("poisson", "advancing-front", "scale-space"),
+                         [](const auto& info) { std::string s = info.param; s.erase(std::remove(s.begin(), s.end(), '-'), s.end()); return s; });
 
 TEST(Mesh, GridMeshDoesNotBridgeDepthEdges) {
   const auto& sc = test::CachedScene(320, 240, 10);
@@ -113,6 +148,7 @@ TEST(Refine, NoiseFreePredictionsBarelyMove) {
   for (size_t i = 0; i < p.frames.size(); ++i) worst = std::max(worst, (p.frames[i].pose.t - sc.poses[i].t).norm());
   std::vector<Pose> est;
   for (const auto& f : p.frames) est.push_back(f.pose);
-  // Measured 2.2 mm (2e-4 of the extent) at 640x480: SIFT localisation bias, see the closing note.
-  EXPECT_LT(worst, 5e-4 * sc.Extent()) << worst << " sim3-aligned ATE " << EvaluateTrajectory(est, sc.poses, true).ate_rmse;
+  // The bound: 1e-4 of the extent. Measured 0.84 mm = 8.1e-5 at 640x480 (2.2 mm before
+  // OpenCV's +0.25 px SIFT keypoint offset was removed); what is left is keypoint noise.
+  EXPECT_LT(worst, 1e-4 * sc.Extent()) << worst << " sim3-aligned ATE " << EvaluateTrajectory(est, sc.poses, true).ate_rmse;
 }

@@ -39,8 +39,14 @@ ImageFeatures ExtractFeatures(const cv::Mat& rgb, const FeatureOptions& opt) {
   }
   f.keypoints.reserve(kps.size());
   for (const auto& k : kps) {
-    // OpenCV SIFT reports positions in the pixel-centre convention already.
-    const double x = k.pt.x / s, y = k.pt.y / s;
+    // OpenCV's SIFT (4.6, and later without enable_precise_upscale) builds its first octave by
+    // doubling the image with a half-pixel-centred bilinear resize but maps positions back by a
+    // plain factor 0.5, so every keypoint lands kOpenCvSiftOffsetPx too far right and down (the
+    // flip test in features_test measures it). Uncorrected it acts as a principal-point error
+    // that bundle adjustment absorbs by tilting every camera. Then undo the INTER_AREA
+    // downscale in the same pixel-centre convention.
+    const double xs = k.pt.x - kOpenCvSiftOffsetPx, ys = k.pt.y - kOpenCvSiftOffsetPx;
+    const double x = (xs + 0.5) / s - 0.5, y = (ys + 0.5) / s - 0.5;
     f.keypoints.emplace_back(x, y);
     f.scales.push_back(k.size / float(s));
     const int xi = std::clamp(int(std::lround(x)), 0, rgb.cols - 1), yi = std::clamp(int(std::lround(y)), 0, rgb.rows - 1);

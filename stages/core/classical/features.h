@@ -15,6 +15,9 @@ struct ImageFeatures {
   std::vector<cv::Vec3b> colors;           // RGB at the keypoint
 };
 
+// Systematic offset of OpenCV SIFT keypoint positions (pixels, both axes), removed by ExtractFeatures.
+inline constexpr double kOpenCvSiftOffsetPx = 0.25;
+
 ImageFeatures ExtractFeatures(const cv::Mat& rgb, const FeatureOptions& opt);
 
 }  // namespace dage
