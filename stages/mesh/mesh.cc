@@ -56,12 +56,16 @@ TriangleMesh FromSurfaceMesh(const SurfaceMesh& sm) {
 // compacts vertices and transfers colours from the nearest cloud point.
 TriangleMesh Cleanup(const TriangleMesh& in, const PointCloud& cloud, double spacing, const MeshOptions& opt, MeshReport* rep) {
   NearestNeighbours nn(cloud.points);
+  // The Poisson mesher itself makes triangles up to poisson_sm_radius spacings in circumradius
+  // on flat parts; cutting those as "long" would punch holes in good surface, so its edge bound
+  // is at least twice that radius (bubbles across holes are caught by the distance test).
+  const double edge_factor = opt.method == "poisson" ? std::max(opt.max_edge_factor, 2.0 * opt.poisson_sm_radius) : opt.max_edge_factor;
   std::vector<char> keep(in.faces.size(), 1);
   for (size_t f = 0; f < in.faces.size(); ++f) {
     const auto& t = in.faces[f];
     const Eigen::Vector3f a = in.vertices[t[0]], b = in.vertices[t[1]], c = in.vertices[t[2]];
     const float e = std::max({(a - b).norm(), (b - c).norm(), (c - a).norm()});
-    if (opt.max_edge_factor > 0 && e > opt.max_edge_factor * spacing) { keep[f] = 0; rep->faces_removed_long++; continue; }
+    if (edge_factor > 0 && e > edge_factor * spacing) { keep[f] = 0; rep->faces_removed_long++; continue; }
     float d = 0;
     const Eigen::Vector3f centroid = (a + b + c) / 3.f;
     float da = 0, db = 0, dc = 0;

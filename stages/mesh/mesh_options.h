@@ -12,6 +12,7 @@ struct MeshOptions {
   double poisson_sm_distance = 0.375; // Poisson mesher: surface approximation, multiples of spacing
   double max_distance_factor = 3.0;   // drop faces farther than this many spacings from the cloud
   double max_edge_factor = 8.0;       // drop faces with an edge longer than this many spacings
+                                      // (Poisson: at least 2 x poisson_sm_radius, its own size bound)
   int keep_components = 1;            // keep the N largest connected components (0 = all)
   bool obj = false;                   // also write mesh.obj
 };
