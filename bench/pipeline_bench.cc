@@ -5,6 +5,7 @@
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
+#include <chrono>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -129,8 +130,15 @@ static void BM_FuseMesh(benchmark::State& state) {
   MeshOptions mo;
   for (auto _ : state) {
     Prediction q = p;
+    const auto t0 = std::chrono::steady_clock::now();
     const PointCloud cloud = FusePrediction({}, q, fo, nullptr);
+    const auto t1 = std::chrono::steady_clock::now();
     const TriangleMesh mesh = ReconstructSurface(cloud, mo, nullptr);
+    const auto t2 = std::chrono::steady_clock::now();
+    // Separately: fuse sees all N points; the mesher sees the voxel-filtered cloud, whose size
+    // is bounded by the surface area over the voxel size, not by N.
+    state.counters["fuse_s"] = std::chrono::duration<double>(t1 - t0).count();
+    state.counters["mesh_s"] = std::chrono::duration<double>(t2 - t1).count();
     state.counters["fused_points"] = double(cloud.size());
     state.counters["faces"] = double(mesh.faces.size());
   }

@@ -84,7 +84,9 @@ void AddReconstructOptions(CLI::App* c, Flags& f, bool with_input) {
   c->add_option("--mvs-rel-depth", f.p.classical.mvs.geom_max_rel_depth, "PatchMatch: relative depth agreement for the consistency vote");
   c->add_option("--mvs-top-k", f.p.classical.mvs.top_k_sources, "PatchMatch: cost = mean of the k best sources");
   c->add_option("--mvs-max-cost", f.p.classical.mvs.ncc_cost_max, "PatchMatch: largest 1 - NCC kept");
-  c->add_option("--mvs-iterations", f.p.classical.mvs.iterations, "PatchMatch iterations");
+  c->add_option("--mvs-iterations", f.p.classical.mvs.iterations, "PatchMatch iterations (photometric pass)");
+  c->add_option("--mvs-speckle", f.p.classical.mvs.speckle_max_area_px, "PatchMatch: drop depth regions smaller than this (pixels at 640x480; 0: off)");
+  c->add_option("--mvs-geom-iterations", f.p.classical.mvs.geom_iterations, "PatchMatch geometric-consistency pass iterations (0: off)");
   c->add_option("--weights", f.p.dage.weights, "DAGE checkpoint (.safetensors)");
   c->add_option("--config", f.p.dage.config, "DAGE configuration JSON");
   c->add_option("--section", f.p.dage.section, "Configuration section (full | tiny)");

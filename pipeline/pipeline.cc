@@ -106,7 +106,9 @@ nlohmann::json StageParams(const std::string& stage, const PipelineOptions& o) {
       j["mapper"] = {c.mapper.init_min_angle_deg, c.mapper.min_tri_angle_deg, c.mapper.max_reproj_px, c.mapper.min_pnp_inliers,
                      c.mapper.refine_focal, c.mapper.refine_principal_point};
       j["mvs"] = {c.mvs.scale, c.mvs.max_side, c.mvs.num_sources, c.mvs.window_radius, c.mvs.window_step, c.mvs.iterations,
-                  c.mvs.ncc_cost_max, c.mvs.geom_min_consistent, c.mvs.seed};
+                  c.mvs.ncc_cost_max, c.mvs.geom_min_consistent, c.mvs.seed, c.mvs.geom_iterations, c.mvs.geom_weight,
+                  c.mvs.geom_max_cost_px, c.mvs.top_k_sources, c.mvs.geom_max_rel_depth, c.mvs.speckle_max_area_px,
+                  c.mvs.speckle_rel_depth};
       j["per_frame_camera"] = c.per_frame_camera;
       j["dense"] = c.dense;
       if (c.known_intrinsics) j["intrinsics"] = ToJson(*c.known_intrinsics);

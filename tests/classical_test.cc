@@ -10,6 +10,7 @@
 #include "scene/error.h"
 #include "stages/core/classical/classical_core.h"
 #include "stages/core/classical/features.h"
+#include "stages/core/classical/patch_match.h"
 #include "stages/eval/metrics.h"
 #include "stages/ingest/ingest.h"
 #include "tests/test_util.h"
@@ -87,6 +88,29 @@ TEST(ClassicalFeatures, KeypointPositionsHaveNoSystematicOffset) {
   EXPECT_LT(std::abs(down), 0.03) << "mean keypoint offset " << down << " px through a 0.625x downscale";
 }
 
+// The speckle filter removes small islands of disagreeing depth and keeps connected surfaces,
+// including slanted ones whose depth drifts across the region and large separate regions.
+TEST(ClassicalMvs, SpeckleFilterDropsSmallIslandsOnly) {
+  cv::Mat pts(80, 100, CV_32FC3), conf(80, 100, CV_32F, cv::Scalar(1));
+  for (int y = 0; y < 80; ++y)
+    for (int x = 0; x < 100; ++x) pts.at<cv::Vec3f>(y, x) = cv::Vec3f(0, 0, 2.f + 0.01f * x);  // slanted plane
+  auto fill = [&](int x0, int y0, int s, float z) {
+    for (int y = y0; y < y0 + s; ++y)
+      for (int x = x0; x < x0 + s; ++x) pts.at<cv::Vec3f>(y, x)[2] = z;
+  };
+  fill(10, 10, 5, 5.f);   // 25-pixel island
+  fill(50, 5, 1, 6.f);    // one pixel
+  fill(60, 40, 20, 9.f);  // 400-pixel region: a real surface
+  RemoveDepthSpeckles(pts, conf, 100, 0.05);
+  EXPECT_EQ(conf.at<float>(12, 12), 0.f);
+  EXPECT_TRUE(std::isnan(pts.at<cv::Vec3f>(12, 12)[2]));
+  EXPECT_EQ(conf.at<float>(5, 50), 0.f);
+  EXPECT_EQ(conf.at<float>(50, 70), 1.f);
+  EXPECT_EQ(conf.at<float>(70, 5), 1.f);
+  EXPECT_EQ(conf.at<float>(0, 99), 1.f);
+  EXPECT_EQ(cv::countNonZero(conf), 8000 - 25 - 1);
+}
+
 TEST(ClassicalSynthetic, PosesAndDenseDepth) {
   const auto& sc = test::CachedScene(320, 240, 10);
   const GroundTruth gt = LoadGroundTruth(test::CachedSceneDir(320, 240, 10));
@@ -144,6 +168,41 @@ TEST(ClassicalReal, SevenScenesFiftyFramesWithGivenIntrinsics) {
   const auto tm = PoseErrors(p, gt, &reg);
   EXPECT_EQ(reg, 50);
   EXPECT_LT(tm.ate_rmse, 0.05) << "ATE " << tm.ate_rmse;
+}
+
+// Dense depth on real RGB-D frames: 8 frames (every 8th of the first 64 of the sequence; the
+// issue's 50-frame figure takes ~15 min and lives in bench/ and the closing note), intrinsics
+// given, against the raw Kinect depth with one median scale for the sequence.
+TEST(ClassicalReal, SevenScenesDenseDepthAgainstSensorDepth) {
+  DAGE_REQUIRE_SHARED("datasets/7scenes-seq");
+  SelectOptions sel;
+  sel.every = 8;
+  sel.last = 63;
+  const GroundTruth gt = Load7Scenes(test::SharedDir() + "/datasets/7scenes-seq", sel);
+  ASSERT_EQ(gt.size(), 8u);
+  ClassicalOptions opt;
+  opt.known_intrinsics = gt.intrinsics[0];
+  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, nullptr);
+  std::vector<cv::Mat> pd, gd;
+  for (size_t i = 0; i < p.frames.size(); ++i) {
+    const auto& f = p.frames[i];
+    ASSERT_TRUE(f.registered) << gt.names[i];
+    cv::Mat d(f.points.size(), CV_32F, cv::Scalar(0));
+    for (int y = 0; y < d.rows; ++y)
+      for (int x = 0; x < d.cols; ++x)
+        if (f.confidence.at<float>(y, x) > 0) d.at<float>(y, x) = f.points.at<cv::Vec3f>(y, x)[2];
+    pd.push_back(d);
+    gd.push_back(gt.depth[i]);
+  }
+  const auto dm = EvaluateDepth(pd, gd, false, 1.25);
+  std::printf("[ 7scenes dense ] AbsRel %.4f, delta<1.25 %.4f, coverage %.4f\n", dm.abs_rel, dm.delta, dm.coverage);
+  RecordProperty("abs_rel", std::to_string(dm.abs_rel));
+  RecordProperty("coverage", std::to_string(dm.coverage));
+  // Measured 0.067 / 55 % on these 8 frames. The bound (AbsRel <= 0.08 with >= 60 %
+  // coverage) is for all 50 frames of every 4th, where each frame has closer sources (0.073 / 66 %,
+  // docs/benchmarks.md); 8 sparser frames see less, so the coverage bound here is 50 %.
+  EXPECT_LE(dm.abs_rel, 0.08);
+  EXPECT_GE(dm.coverage, 0.50);
 }
 
 TEST(ClassicalDegenerate, TooFewFrames) {

@@ -48,7 +48,11 @@ struct PatchMatchOptions {
   int num_sources = 5;                // source views per reference frame
   int window_radius = 5;              // NCC window half size, pixels
   int window_step = 2;                // NCC window sampling step, pixels
-  int iterations = 5;                 // red-black propagation iterations
+  int iterations = 4;                 // red-black propagation iterations, photometric pass
+  int geom_iterations = 2;            // iterations of the geometric pass (0: photometric only), which
+                                      // re-optimises every map against its sources' photometric maps
+  double geom_weight = 0.3;           // geometric pass: cost per pixel of forward-backward reprojection error
+  double geom_max_cost_px = 3.0;      // geometric pass: the reprojection error is capped at this, pixels
   double sigma_color = 0.2;           // bilateral weight: intensity sigma (intensities in [0,1])
   double sigma_spatial = 3.0;         // bilateral weight: spatial sigma, pixels
   double ncc_cost_max = 0.6;          // pixels whose best cost (1 - NCC) exceeds this are invalid
@@ -57,6 +61,9 @@ struct PatchMatchOptions {
   double geom_max_reproj_px = 1.5;    // geometric consistency: forward-backward reprojection error
   double geom_max_rel_depth = 0.01;   // geometric consistency: relative depth difference
   int geom_min_consistent = 1;        // other views that must agree for a pixel to stay
+  int speckle_max_area_px = 100;      // connected regions smaller than this are dropped (pixels at
+                                      // 640x480, scaled with the depth-map area); 0: off
+  double speckle_rel_depth = 0.05;    // neighbours belong to one region when depths differ less than this
   uint32_t seed = 1;                  // random initialisation seed (results are deterministic)
 };
 

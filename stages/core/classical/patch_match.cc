@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <opencv2/imgproc.hpp>
 
@@ -44,10 +45,21 @@ struct View {
 struct SourceGeom {
   Eigen::Matrix3f R;      // relative rotation ref -> src
   Eigen::Vector3f t;      // relative translation ref -> src
-  Eigen::Matrix3f Ks;
+  Eigen::Matrix3f Ks, Ks_inv;
   const GrayImage* img;
+  const DepthNormalMap* map = nullptr;  // the source's photometric depth map (geometric pass only)
 };
 
+// A sparse point seen by the reference frame, at depth-map resolution: pixel and depth.
+struct SparseSeed {
+  int x, y;
+  float depth;
+};
+
+// PatchMatch over one reference frame. The photometric pass starts from random planes (plus the
+// sparse points the frame sees); the geometric pass (COLMAP's geom_consistency) starts from the
+// frame's photometric map and adds, per source, the forward-backward reprojection error through
+// that source's photometric depth map, so independent errors of single views cannot agree.
 class PatchMatcher {
  public:
   PatchMatcher(const GrayImage& ref, const View& rv, std::vector<SourceGeom> srcs, float dmin, float dmax, const PatchMatchOptions& o,
@@ -58,14 +70,14 @@ class PatchMatcher {
     for (int dy = -o.window_radius; dy <= o.window_radius; dy += o.window_step)
       for (int dx = -o.window_radius; dx <= o.window_radius; dx += o.window_step) offsets_.emplace_back(dx, dy);
     Kinv_ = rv.Kinv.cast<float>();
+    K_ = rv.K.cast<float>();
   }
 
-  DepthNormalMap Run() {
+  // Photometric pass.
+  DepthNormalMap Run(const std::vector<SparseSeed>& seeds) {
+    geometric_ = false;
     const size_t N = size_t(W_) * H_;
-    depth_.assign(N, 0.f);
-    normal_.assign(3 * N, 0.f);
-    cost_.assign(N, 2.f);
-    PrecomputeWeights();
+    Allocate(N);
 #pragma omp parallel for schedule(dynamic, 8)
     for (int y = 0; y < H_; ++y)
       for (int x = 0; x < W_; ++x) {
@@ -73,26 +85,74 @@ class PatchMatcher {
         float n[3];
         RandomHypothesis(x, y, 0, depth_[i], n);
         std::copy(n, n + 3, &normal_[3 * i]);
-        cost_[i] = Cost(x, y, depth_[i], n);
+        cost_[i] = Cost(x, y, depth_[i], n, &photo_[i], 2.f);
       }
-    for (int it = 0; it < o_.iterations; ++it)
-      for (int color = 0; color < 2; ++color) {
+    // Sparse points: a fronto-parallel plane at the point's depth, kept where it scores better
+    // than the random start; propagation spreads it to its neighbours.
+    for (const auto& sd : seeds) {
+      if (sd.x < 0 || sd.y < 0 || sd.x >= W_ || sd.y >= H_ || !(sd.depth > 0)) continue;
+      const size_t i = size_t(sd.y) * W_ + sd.x;
+      float n[3] = {0.f, 0.f, -1.f};
+      FaceCamera(sd.x, sd.y, n);
+      Try(sd.x, sd.y, i, sd.depth, n);
+    }
+    for (int it = 0; it < o_.iterations; ++it) Iterate(it, it);
+    return Result();
+  }
+
+  // Geometric pass from the reference frame's photometric map; the sources must carry theirs.
+  DepthNormalMap RunGeometric(const DepthNormalMap& init) {
+    geometric_ = true;
+    const size_t N = size_t(W_) * H_;
+    Allocate(N);
 #pragma omp parallel for schedule(dynamic, 8)
-        for (int y = 0; y < H_; ++y)
-          for (int x = (y + color) % 2; x < W_; x += 2) Update(x, y, it);
+    for (int y = 0; y < H_; ++y)
+      for (int x = 0; x < W_; ++x) {
+        const size_t i = size_t(y) * W_ + x;
+        float n[3];
+        if (init.depth[i] > 0) {
+          depth_[i] = init.depth[i];
+          std::copy(&init.normal[3 * i], &init.normal[3 * i] + 3, n);
+        } else {
+          RandomHypothesis(x, y, 0, depth_[i], n);
+        }
+        std::copy(n, n + 3, &normal_[3 * i]);
+        cost_[i] = Cost(x, y, depth_[i], n, &photo_[i], 1e9f);
       }
+    // Refinement ranges continue from where the photometric pass left off.
+    for (int it = 0; it < o_.geom_iterations; ++it) Iterate(it, o_.iterations + it);
+    return Result();
+  }
+
+ private:
+  void Allocate(size_t N) {
+    depth_.assign(N, 0.f);
+    normal_.assign(3 * N, 0.f);
+    cost_.assign(N, 2.f);
+    photo_.assign(N, 2.f);
+    if (weights_.empty()) PrecomputeWeights();
+  }
+
+  void Iterate(int it, int refinement_step) {
+    for (int color = 0; color < 2; ++color) {
+#pragma omp parallel for schedule(dynamic, 8)
+      for (int y = 0; y < H_; ++y)
+        for (int x = (y + color) % 2; x < W_; x += 2) Update(x, y, it, refinement_step);
+    }
+  }
+
+  DepthNormalMap Result() const {
     DepthNormalMap m;
     m.width = W_;
     m.height = H_;
     m.depth = depth_;
     m.normal = normal_;
-    m.cost = cost_;
-    for (size_t i = 0; i < N; ++i)
-      if (cost_[i] > o_.ncc_cost_max || textureless_[i]) m.depth[i] = 0.f;
+    m.cost = photo_;  // the photometric part: what the cost threshold and confidence use
+    for (size_t i = 0; i < depth_.size(); ++i)
+      if (photo_[i] > o_.ncc_cost_max || textureless_[i]) m.depth[i] = 0.f;
     return m;
   }
 
- private:
   void PrecomputeWeights() {
     const size_t N = size_t(W_) * H_, K = offsets_.size();
     weights_.assign(N * K, 0.f);
@@ -149,19 +209,52 @@ class PatchMatcher {
     }
   }
 
-  // 1 - bilaterally weighted NCC, mean of the top-k sources.
-  float Cost(int x, int y, float d, const float n[3]) const {
-    if (!(d > 0)) return 2.f;
+  // Forward-backward reprojection error (pixels, capped) of the reference point X through the
+  // source's depth map.
+  float GeometricError(const SourceGeom& s, const Eigen::Vector3f& X, int x, int y) const {
+    const float cap = float(o_.geom_max_cost_px);
+    const Eigen::Vector3f xs = s.R * X + s.t;
+    if (xs.z() <= 1e-6f) return cap;
+    const Eigen::Vector3f ps = s.Ks * xs;
+    const int us = int(std::lround(ps.x() / ps.z())), vs = int(std::lround(ps.y() / ps.z()));
+    const DepthNormalMap& m = *s.map;
+    if (us < 0 || vs < 0 || us >= m.width || vs >= m.height) return cap;
+    const float ds = m.depth[size_t(vs) * m.width + us];
+    if (!(ds > 0)) return cap;
+    const Eigen::Vector3f back = s.R.transpose() * (s.Ks_inv * Eigen::Vector3f(float(us), float(vs), 1.f) * ds - s.t);
+    if (back.z() <= 1e-6f) return cap;
+    const Eigen::Vector3f pr = K_ * back;
+    return std::min(cap, std::hypot(pr.x() / pr.z() - float(x), pr.y() / pr.z() - float(y)));
+  }
+
+  // Per source: 1 - bilaterally weighted NCC (plus, in the geometric pass, geom_weight times the
+  // forward-backward error); the cost is the mean over the k best sources and *photo the mean
+  // photometric part of those. In the geometric pass a hypothesis whose geometric part alone
+  // cannot beat `bound` is rejected before any image is sampled.
+  float Cost(int x, int y, float d, const float n[3], float* photo, float bound) const {
+    *photo = 2.f;
+    if (!(d > 0)) return 1e9f;
     const Eigen::Vector3f ray(Kinv_(0, 0) * x + Kinv_(0, 2), Kinv_(1, 1) * y + Kinv_(1, 2), 1.f);
     const Eigen::Vector3f X = ray * d;
     const Eigen::Vector3f nv(n[0], n[1], n[2]);
     const float q = nv.dot(X);  // plane: n . X = q
-    if (std::abs(q) < 1e-9f) return 2.f;
+    if (std::abs(q) < 1e-9f) return 1e9f;
+    const int ns = std::min<int>(int(srcs_.size()), 16);
+    const int k_best = std::min(ns, std::max(1, o_.top_k_sources));
+    float geo[16] = {0};
+    if (geometric_) {
+      float sorted[16];
+      for (int s = 0; s < ns; ++s) sorted[s] = geo[s] = float(o_.geom_weight) * GeometricError(srcs_[s], X, x, y);
+      std::sort(sorted, sorted + ns);
+      float lb = 0;
+      for (int a = 0; a < k_best; ++a) lb += sorted[a];
+      if (lb / k_best >= bound) return 1e9f;
+    }
     const size_t i = size_t(y) * W_ + x, K = offsets_.size();
     const float* w = &weights_[i * K];
-    float costs[16];
-    int nc = 0;
-    for (const auto& s : srcs_) {
+    std::pair<float, float> costs[16];  // (total, photometric)
+    for (int si = 0; si < ns; ++si) {
+      const SourceGeom& s = srcs_[si];
       const Eigen::Matrix3f H = s.Ks * (s.R + s.t * nv.transpose() / q) * Kinv_;
       const Eigen::Vector3f base = H * Eigen::Vector3f(float(x), float(y), 1.f);
       const Eigen::Vector3f cx = H.col(0), cy = H.col(1);
@@ -174,7 +267,8 @@ class PatchMatcher {
         const Eigen::Vector3f p = base + cx * float(dx) + cy * float(dy);
         if (p.z() <= 1e-6f) continue;
         float sv;
-        if (!s.img->Sample(p.x() / p.z(), p.y() / p.z(), &sv)) continue;
+        const float iz = 1.f / p.z();  // one division per sample (this loop is the stage's hot spot)
+        if (!s.img->Sample(p.x() * iz, p.y() * iz, &sv)) continue;
         const float rv = ref_.At(xx, yy), wk = w[k];
         sw += wk; sr += wk * rv; ss += wk * sv; srr += wk * rv * rv; sss += wk * sv * sv; srs += wk * rv * sv;
         ++valid;
@@ -185,20 +279,26 @@ class PatchMatcher {
         const float vr = srr / sw - mr * mr, vs = sss / sw - ms * ms, cov = srs / sw - mr * ms;
         if (vr > 1e-7f && vs > 1e-7f) c = 1.f - cov / std::sqrt(vr * vs);
       }
-      costs[nc++] = std::clamp(c, 0.f, 2.f);
+      c = std::clamp(c, 0.f, 2.f);
+      costs[si] = {c + geo[si], c};
     }
-    if (nc == 0) return 2.f;
-    std::sort(costs, costs + nc);
-    const int k = std::min(nc, std::max(1, o_.top_k_sources));
-    float sum = 0;
-    for (int a = 0; a < k; ++a) sum += costs[a];
-    return sum / k;
+    if (ns == 0) return 1e9f;
+    std::sort(costs, costs + ns);
+    float sum = 0, psum = 0;
+    for (int a = 0; a < k_best; ++a) {
+      sum += costs[a].first;
+      psum += costs[a].second;
+    }
+    *photo = psum / k_best;
+    return sum / k_best;
   }
 
   void Try(int x, int y, size_t i, float d, const float n[3]) {
-    const float c = Cost(x, y, d, n);
+    float photo;
+    const float c = Cost(x, y, d, n, &photo, cost_[i]);
     if (c < cost_[i]) {
       cost_[i] = c;
+      photo_[i] = photo;
       depth_[i] = d;
       normal_[3 * i] = n[0]; normal_[3 * i + 1] = n[1]; normal_[3 * i + 2] = n[2];
     }
@@ -215,7 +315,7 @@ class PatchMatcher {
     return q / den;
   }
 
-  void Update(int x, int y, int it) {
+  void Update(int x, int y, int it, int refinement_step) {
     const size_t i = size_t(y) * W_ + x;
     static const int nb[8][2] = {{-1, 0}, {1, 0}, {0, -1}, {0, 1}, {-5, 0}, {5, 0}, {0, -5}, {0, 5}};
     for (const auto& o : nb) {
@@ -226,11 +326,15 @@ class PatchMatcher {
       const float d = PlaneDepthAt(x, y, j, xj, yj);
       if (d < dmin_ * 0.5f || d > dmax_ * 2.f) continue;
       float n[3] = {normal_[3 * j], normal_[3 * j + 1], normal_[3 * j + 2]};
+      // Once a plane has spread, most neighbours offer this pixel's own hypothesis again:
+      // scoring it twice changes nothing (and costs a full evaluation).
+      if (n[0] == normal_[3 * i] && n[1] == normal_[3 * i + 1] && n[2] == normal_[3 * i + 2] && std::abs(d - depth_[i]) <= 1e-5f * depth_[i])
+        continue;
       Try(x, y, i, d, n);
     }
     // Random refinement with a range that shrinks every iteration.
-    const float range = std::pow(0.5f, float(it + 1));
-    const uint32_t salt = 100 + uint32_t(it);
+    const float range = std::pow(0.5f, float(refinement_step + 1));
+    const uint32_t salt = 100 + uint32_t(refinement_step);
     const uint32_t pix = uint32_t(y) * uint32_t(W_) + uint32_t(x);
     float n_rand[3];
     RandomNormal(x, y, salt, n_rand);
@@ -244,7 +348,7 @@ class PatchMatcher {
     float n_keep[3] = {n_cur[0], n_cur[1], n_cur[2]};
     Try(x, y, i, d_pert, n_keep);
     Try(x, y, i, depth_[i], n_pert);
-    if (it == 0) {
+    if (it == 0 && !geometric_) {
       float d_new, n_new[3];
       RandomHypothesis(x, y, salt + 50, d_new, n_new);
       Try(x, y, i, d_new, n_new);
@@ -258,11 +362,12 @@ class PatchMatcher {
   const PatchMatchOptions& o_;
   uint32_t seed_;
   int W_ = 0, H_ = 0;
-  Eigen::Matrix3f Kinv_;
+  Eigen::Matrix3f Kinv_, K_;
+  bool geometric_ = false;
   std::vector<std::pair<int, int>> offsets_;
   std::vector<float> weights_;
   std::vector<char> textureless_;
-  std::vector<float> depth_, normal_, cost_;
+  std::vector<float> depth_, normal_, cost_, photo_;
 };
 
 View MakeView(const FramePrediction& f, const Intrinsics& in) {
@@ -275,6 +380,42 @@ View MakeView(const FramePrediction& f, const Intrinsics& in) {
 }
 
 }  // namespace
+
+// Drops connected regions of the depth map (4-neighbours whose depths agree within rel) smaller
+// than max_area pixels: a wrong depth rarely agrees with its neighbours over a large area, so
+// isolated islands are mostly errors (the speckle filter of stereo matchers, e.g. OpenCV's SGBM).
+void RemoveDepthSpeckles(cv::Mat& points, cv::Mat& confidence, int max_area, double rel) {
+  const int W = points.cols, H = points.rows;
+  std::vector<char> seen(size_t(W) * H, 0);
+  std::vector<int> stack, region;
+  auto valid = [&](int q) { return confidence.at<float>(q / W, q % W) > 0; };
+  for (int start = 0; start < W * H; ++start) {
+    if (seen[start] || !valid(start)) continue;
+    region.clear();
+    stack.assign(1, start);
+    seen[start] = 1;
+    while (!stack.empty()) {
+      const int q = stack.back();
+      stack.pop_back();
+      region.push_back(q);
+      const int x = q % W, y = q / W;
+      const float z = points.at<cv::Vec3f>(y, x)[2];
+      const int nx[4] = {x - 1, x + 1, x, x}, ny[4] = {y, y, y - 1, y + 1};
+      for (int k = 0; k < 4; ++k) {
+        if (nx[k] < 0 || ny[k] < 0 || nx[k] >= W || ny[k] >= H) continue;
+        const int r = ny[k] * W + nx[k];
+        if (seen[r] || !valid(r) || std::abs(points.at<cv::Vec3f>(ny[k], nx[k])[2] - z) > rel * z) continue;
+        seen[r] = 1;
+        stack.push_back(r);
+      }
+    }
+    if (int(region.size()) >= max_area) continue;
+    for (int q : region) {
+      confidence.at<float>(q / W, q % W) = 0.f;
+      points.at<cv::Vec3f>(q / W, q % W) = cv::Vec3f::all(std::numeric_limits<float>::quiet_NaN());
+    }
+  }
+}
 
 std::vector<int> SelectSourceFrames(const Prediction& pred, int ref, int k, double min_angle_deg) {
   const int n = int(pred.frames.size());
@@ -333,36 +474,47 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
     gray[i].h = h;
     gray[i].px.assign(gf.begin<float>(), gf.end<float>());
   }
-  std::vector<DepthNormalMap> maps(n);
-  Progress prog("mvs", pred.NumRegistered());
+  // Per reference frame: sources, depth range (from the sparse points it sees; fallback: source
+  // baselines) and the sparse points as seeds.
+  struct RefSetup {
+    std::vector<int> srcs;
+    float dmin = 0, dmax = 0;
+    std::vector<SparseSeed> seeds;
+  };
+  std::vector<RefSetup> setup(n);
   for (int r = 0; r < n; ++r) {
     if (!pred.frames[r].registered) continue;
-    Progress::ThrowIfInterrupted("PatchMatch stereo (frame " + pred.frames[r].name + ")");
-    const auto srcs = SelectSourceFrames(pred, r, opt.num_sources, opt.min_tri_angle_deg);
-    maps[r].sources = srcs;
-    if (srcs.empty()) {
+    RefSetup& su = setup[r];
+    su.srcs = SelectSourceFrames(pred, r, opt.num_sources, opt.min_tri_angle_deg);
+    if (su.srcs.empty()) {
       spdlog::warn("mvs: frame '{}' has no source frames; no depth", pred.frames[r].name);
-      prog.Tick();
       continue;
     }
     const View rv = MakeView(pred.frames[r], intr[r]);
-    // Depth range from the sparse points this frame sees (fallback: source baselines).
     std::vector<float> z;
     for (const auto& sp : pred.sparse.points)
       for (const auto& te : sp.track)
-        if (te.frame == r) z.push_back(float((rv.R * sp.xyz + rv.t).z()));
-    float dmin, dmax;
+        if (te.frame == r) {
+          const Eigen::Vector3d xc = rv.R * sp.xyz + rv.t;
+          if (xc.z() <= 0) continue;
+          z.push_back(float(xc.z()));
+          const Eigen::Vector3d p = rv.K * xc;
+          su.seeds.push_back({int(std::lround(p.x() / p.z())), int(std::lround(p.y() / p.z())), float(xc.z())});
+        }
     if (z.size() >= 10) {
       std::sort(z.begin(), z.end());
-      dmin = std::max(1e-6f, z[z.size() / 100] * 0.6f);
-      dmax = z[z.size() - 1 - z.size() / 100] * 1.6f;
+      su.dmin = std::max(1e-6f, z[z.size() / 100] * 0.6f);
+      su.dmax = z[z.size() - 1 - z.size() / 100] * 1.6f;
     } else {
-      const float base = float((pred.frames[srcs[0]].pose.Centre() - pred.frames[r].pose.Centre()).norm());
-      dmin = base * 0.5f;
-      dmax = base * 50.f;
+      const float base = float((pred.frames[su.srcs[0]].pose.Centre() - pred.frames[r].pose.Centre()).norm());
+      su.dmin = base * 0.5f;
+      su.dmax = base * 50.f;
     }
+  }
+  auto make_matcher = [&](int r, const std::vector<DepthNormalMap>* source_maps) {
+    const View rv = MakeView(pred.frames[r], intr[r]);
     std::vector<SourceGeom> sg;
-    for (int s : srcs) {
+    for (int s : setup[r].srcs) {
       const View sv = MakeView(pred.frames[s], intr[s]);
       SourceGeom g;
       const Eigen::Matrix3d Rrel = sv.R * rv.R.transpose();
@@ -370,14 +522,39 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
       g.R = Rrel.cast<float>();
       g.t = trel.cast<float>();
       g.Ks = sv.K.cast<float>();
+      g.Ks_inv = sv.Kinv.cast<float>();
       g.img = &gray[s];
+      if (source_maps) g.map = &(*source_maps)[s];
       sg.push_back(g);
     }
-    PatchMatcher pm(gray[r], rv, sg, dmin, dmax, opt, opt.seed * 7919u + uint32_t(r));
-    DepthNormalMap m = pm.Run();
-    m.sources = srcs;
-    maps[r] = std::move(m);
+    return PatchMatcher(gray[r], rv, sg, setup[r].dmin, setup[r].dmax, opt, opt.seed * 7919u + uint32_t(r));
+  };
+
+  const bool geometric = opt.geom_iterations > 0;
+  std::vector<DepthNormalMap> photo(n), maps(n);
+  Progress prog("mvs", pred.NumRegistered() * (geometric ? 2 : 1));
+  for (int r = 0; r < n; ++r) {
+    if (!pred.frames[r].registered) continue;
+    Progress::ThrowIfInterrupted("PatchMatch stereo (frame " + pred.frames[r].name + ")");
+    if (!setup[r].srcs.empty()) {
+      photo[r] = make_matcher(r, nullptr).Run(setup[r].seeds);
+      photo[r].sources = setup[r].srcs;
+    }
     prog.Tick();
+  }
+  if (geometric) {
+    for (int r = 0; r < n; ++r) {
+      if (!pred.frames[r].registered) continue;
+      Progress::ThrowIfInterrupted("PatchMatch stereo, geometric pass (frame " + pred.frames[r].name + ")");
+      if (!photo[r].depth.empty()) {
+        maps[r] = make_matcher(r, &photo).RunGeometric(photo[r]);
+        maps[r].sources = setup[r].srcs;
+      }
+      prog.Tick();
+    }
+    photo.clear();
+  } else {
+    maps = std::move(photo);
   }
   prog.Done();
 
@@ -430,6 +607,10 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
         // Confidence: photometric agreement times the number of agreeing views.
         fp.confidence.at<float>(y, x) = std::max(0.f, 1.f - m.cost[i]) * float(consistent);
       }
+    if (opt.speckle_max_area_px > 0) {
+      const int area = std::max(1, int(std::lround(opt.speckle_max_area_px * double(in.width) * in.height / (640.0 * 480.0))));
+      RemoveDepthSpeckles(fp.points, fp.confidence, area, opt.speckle_rel_depth);
+    }
   }
 }
 

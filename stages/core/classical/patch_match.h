@@ -1,7 +1,10 @@
 // Multi-view PatchMatch stereo on the CPU (after Galliani's Gipuma and Schönberger's COLMAP MVS):
-// per reference frame the best source frames, per-pixel plane hypotheses, red-black propagation,
-// random refinement, bilaterally weighted NCC over the best sources, then a geometric
-// consistency pass across frames. Fills points/confidence of every registered frame.
+// per reference frame the best source frames, per-pixel plane hypotheses (random, plus the sparse
+// points the frame sees), red-black propagation, random refinement, bilaterally weighted NCC over
+// the best sources (photometric pass); then a geometric pass that re-optimises every map with the
+// forward-backward reprojection error through its sources' photometric maps added to the cost
+// (COLMAP's geom_consistency); then a consistency vote across frames and a speckle filter.
+// Fills points/confidence of every registered frame.
 #pragma once
 #include <vector>
 
@@ -22,6 +25,10 @@ struct DepthNormalMap {
 // Picks up to k source frames for ref by shared sparse tracks and triangulation angle
 // (falls back to camera proximity when there are no tracks).
 std::vector<int> SelectSourceFrames(const Prediction& pred, int ref, int k, double min_angle_deg);
+
+// Drops connected regions of a pointmap (4-neighbours whose z agree within rel, relative) that are
+// smaller than max_area pixels: confidence set to 0, points to NaN.
+void RemoveDepthSpeckles(cv::Mat& points, cv::Mat& confidence, int max_area, double rel);
 
 // Runs PatchMatch for every registered frame and writes pred.frames[i].points/confidence
 // (intrinsics rescaled to the depth-map resolution). Deterministic for a fixed seed.
