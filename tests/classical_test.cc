@@ -1,6 +1,7 @@
 // The classical core on synthetic scenes, on the shared real sets, and on degenerate input.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -133,6 +134,7 @@ TEST(ClassicalSynthetic, PosesAndDenseDepth) {
     gd.push_back(sc.depth[i]);
   }
   const auto dm = EvaluateDepth(pd, gd, false, 1.25);
+  std::printf("[ synthetic dense ] ATE %.5f of the extent, AbsRel %.4f, coverage %.4f\n", tm.ate_rmse / sc.Extent(), dm.abs_rel, dm.coverage);
   RecordProperty("abs_rel", std::to_string(dm.abs_rel));
   RecordProperty("coverage", std::to_string(dm.coverage));
   EXPECT_LT(dm.abs_rel, 0.02);
@@ -170,39 +172,53 @@ TEST(ClassicalReal, SevenScenesFiftyFramesWithGivenIntrinsics) {
   EXPECT_LT(tm.ate_rmse, 0.05) << "ATE " << tm.ate_rmse;
 }
 
-// Dense depth on real RGB-D frames: 8 frames (every 8th of the first 64 of the sequence; the
-// issue's 50-frame figure takes ~15 min and lives in bench/ and the closing note), intrinsics
-// given, against the raw Kinect depth with one median scale for the sequence.
-TEST(ClassicalReal, SevenScenesDenseDepthAgainstSensorDepth) {
-  DAGE_REQUIRE_SHARED("datasets/7scenes-seq");
+// Dense depth of the classical core on 7-Scenes frames (intrinsics given) against the raw Kinect
+// depth, one median scale for the sequence, pixels where both are valid.
+DepthMetrics SevenScenesDenseDepth(int every, int last) {
   SelectOptions sel;
-  sel.every = 8;
-  sel.last = 63;
+  sel.every = every;
+  sel.last = last;
   const GroundTruth gt = Load7Scenes(test::SharedDir() + "/datasets/7scenes-seq", sel);
-  ASSERT_EQ(gt.size(), 8u);
   ClassicalOptions opt;
   opt.known_intrinsics = gt.intrinsics[0];
   const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, nullptr);
   std::vector<cv::Mat> pd, gd;
   for (size_t i = 0; i < p.frames.size(); ++i) {
     const auto& f = p.frames[i];
-    ASSERT_TRUE(f.registered) << gt.names[i];
+    EXPECT_TRUE(f.registered) << gt.names[i];
     cv::Mat d(f.points.size(), CV_32F, cv::Scalar(0));
-    for (int y = 0; y < d.rows; ++y)
-      for (int x = 0; x < d.cols; ++x)
-        if (f.confidence.at<float>(y, x) > 0) d.at<float>(y, x) = f.points.at<cv::Vec3f>(y, x)[2];
+    if (f.registered)
+      for (int y = 0; y < d.rows; ++y)
+        for (int x = 0; x < d.cols; ++x)
+          if (f.confidence.at<float>(y, x) > 0) d.at<float>(y, x) = f.points.at<cv::Vec3f>(y, x)[2];
     pd.push_back(d);
     gd.push_back(gt.depth[i]);
   }
   const auto dm = EvaluateDepth(pd, gd, false, 1.25);
-  std::printf("[ 7scenes dense ] AbsRel %.4f, delta<1.25 %.4f, coverage %.4f\n", dm.abs_rel, dm.delta, dm.coverage);
+  std::printf("[ 7scenes dense ] %zu frames: AbsRel %.4f, delta<1.25 %.4f, coverage %.4f\n", gt.size(), dm.abs_rel, dm.delta, dm.coverage);
+  return dm;
+}
+
+// 8 frames (every 8th of the first 64): what the suite can afford (~2 min).
+TEST(ClassicalReal, SevenScenesDenseDepthAgainstSensorDepth) {
+  DAGE_REQUIRE_SHARED("datasets/7scenes-seq");
+  const auto dm = SevenScenesDenseDepth(8, 63);
   RecordProperty("abs_rel", std::to_string(dm.abs_rel));
   RecordProperty("coverage", std::to_string(dm.coverage));
   // Measured 0.067 / 55 % on these 8 frames. The bound (AbsRel <= 0.08 with >= 60 %
   // coverage) is for all 50 frames of every 4th, where each frame has closer sources (0.073 / 66 %,
-  // docs/benchmarks.md); 8 sparser frames see less, so the coverage bound here is 50 %.
+  // the test below); 8 sparser frames see less, so the coverage bound here is 50 %.
   EXPECT_LE(dm.abs_rel, 0.08);
   EXPECT_GE(dm.coverage, 0.50);
+}
+
+// The figure on all 50 frames; ~17 min on 2 cores, so not part of the default suite:
+//   ./build/tests/classical_test --gtest_also_run_disabled_tests --gtest_filter='*FiftyFramesDense*'
+TEST(ClassicalReal, DISABLED_SevenScenesFiftyFramesDense) {
+  DAGE_REQUIRE_SHARED("datasets/7scenes-seq");
+  const auto dm = SevenScenesDenseDepth(4, -1);
+  EXPECT_LE(dm.abs_rel, 0.08);
+  EXPECT_GE(dm.coverage, 0.60);
 }
 
 TEST(ClassicalDegenerate, TooFewFrames) {
