@@ -58,6 +58,19 @@ std::string CoreError(const std::vector<Frame>& frames, ClassicalOptions opt = {
 }
 }  // namespace
 
+// Per-frame depth (z of the pointmap) where the confidence is positive, 0 elsewhere.
+std::vector<cv::Mat> DepthMaps(const Prediction& p) {
+  std::vector<cv::Mat> out;
+  for (const auto& f : p.frames) {
+    cv::Mat d(f.points.size(), CV_32F, cv::Scalar(0));
+    for (int y = 0; y < d.rows; ++y)
+      for (int x = 0; x < d.cols; ++x)
+        if (f.confidence.at<float>(y, x) > 0) d.at<float>(y, x) = f.points.at<cv::Vec3f>(y, x)[2];
+    out.push_back(d);
+  }
+  return out;
+}
+
 // Keypoint positions are unbiased: a feature at x in an image is at W-1-x in the image rotated
 // by 180 degrees, so the mean of x + x' - (W-1) over matched features is twice the systematic
 // offset (OpenCV's own is +0.25 px per axis). Checked at full size and through the downscale.
@@ -123,16 +136,7 @@ TEST(ClassicalSynthetic, PosesAndDenseDepth) {
   EXPECT_EQ(reg, 10);
   EXPECT_LT(tm.ate_rmse, 0.005 * sc.Extent()) << "ATE " << tm.ate_rmse << " extent " << sc.Extent();
   EXPECT_LT(std::abs(rep.focal_final - sc.intrinsics.fx) / sc.intrinsics.fx, 0.01) << "focal " << rep.focal_final;
-  std::vector<cv::Mat> pd, gd;
-  for (size_t i = 0; i < p.frames.size(); ++i) {
-    const auto& f = p.frames[i];
-    cv::Mat d(f.points.size(), CV_32F, cv::Scalar(0));
-    for (int y = 0; y < d.rows; ++y)
-      for (int x = 0; x < d.cols; ++x)
-        if (f.confidence.at<float>(y, x) > 0) d.at<float>(y, x) = f.points.at<cv::Vec3f>(y, x)[2];
-    pd.push_back(d);
-    gd.push_back(sc.depth[i]);
-  }
+  const std::vector<cv::Mat> pd = DepthMaps(p), gd = sc.depth;
   const auto dm = EvaluateDepth(pd, gd, false, 1.25);
   std::printf("[ synthetic dense ] ATE %.5f of the extent, AbsRel %.4f, coverage %.4f\n", tm.ate_rmse / sc.Extent(), dm.abs_rel, dm.coverage);
   RecordProperty("abs_rel", std::to_string(dm.abs_rel));
@@ -182,18 +186,8 @@ DepthMetrics SevenScenesDenseDepth(int every, int last) {
   ClassicalOptions opt;
   opt.known_intrinsics = gt.intrinsics[0];
   const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, nullptr);
-  std::vector<cv::Mat> pd, gd;
-  for (size_t i = 0; i < p.frames.size(); ++i) {
-    const auto& f = p.frames[i];
-    EXPECT_TRUE(f.registered) << gt.names[i];
-    cv::Mat d(f.points.size(), CV_32F, cv::Scalar(0));
-    if (f.registered)
-      for (int y = 0; y < d.rows; ++y)
-        for (int x = 0; x < d.cols; ++x)
-          if (f.confidence.at<float>(y, x) > 0) d.at<float>(y, x) = f.points.at<cv::Vec3f>(y, x)[2];
-    pd.push_back(d);
-    gd.push_back(gt.depth[i]);
-  }
+  for (size_t i = 0; i < p.frames.size(); ++i) EXPECT_TRUE(p.frames[i].registered) << gt.names[i];
+  const std::vector<cv::Mat> pd = DepthMaps(p), gd = gt.depth;
   const auto dm = EvaluateDepth(pd, gd, false, 1.25);
   std::printf("[ 7scenes dense ] %zu frames: AbsRel %.4f, delta<1.25 %.4f, coverage %.4f\n", gt.size(), dm.abs_rel, dm.delta, dm.coverage);
   return dm;
