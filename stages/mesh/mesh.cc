@@ -59,7 +59,9 @@ TriangleMesh Cleanup(const TriangleMesh& in, const PointCloud& cloud, double spa
   // The Poisson mesher itself makes triangles up to poisson_sm_radius spacings in circumradius
   // on flat parts; cutting those as "long" would punch holes in good surface, so its edge bound
   // is at least twice that radius (bubbles across holes are caught by the distance test).
-  const double edge_factor = opt.method == "poisson" ? std::max(opt.max_edge_factor, 2.0 * opt.poisson_sm_radius) : opt.max_edge_factor;
+  // (max_edge_factor 0 still turns the test off.)
+  const double edge_factor =
+      opt.method == "poisson" && opt.max_edge_factor > 0 ? std::max(opt.max_edge_factor, 2.0 * opt.poisson_sm_radius) : opt.max_edge_factor;
   std::vector<char> keep(in.faces.size(), 1);
   for (size_t f = 0; f < in.faces.size(); ++f) {
     const auto& t = in.faces[f];

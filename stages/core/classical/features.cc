@@ -42,9 +42,9 @@ ImageFeatures ExtractFeatures(const cv::Mat& rgb, const FeatureOptions& opt) {
     // OpenCV's SIFT (4.6, and later without enable_precise_upscale) builds its first octave by
     // doubling the image with a half-pixel-centred bilinear resize but maps positions back by a
     // plain factor 0.5, so every keypoint lands kOpenCvSiftOffsetPx too far right and down (the
-    // flip test in features_test measures it). Uncorrected it acts as a principal-point error
-    // that bundle adjustment absorbs by tilting every camera. Then undo the INTER_AREA
-    // downscale in the same pixel-centre convention.
+    // flip test ClassicalFeatures.* in tests/classical_test measures it). Uncorrected it acts as
+    // a principal-point error that bundle adjustment absorbs by tilting every camera. Then undo
+    // the INTER_AREA downscale in the same pixel-centre convention.
     const double xs = k.pt.x - kOpenCvSiftOffsetPx, ys = k.pt.y - kOpenCvSiftOffsetPx;
     const double x = (xs + 0.5) / s - 0.5, y = (ys + 0.5) / s - 0.5;
     f.keypoints.emplace_back(x, y);
