@@ -69,7 +69,7 @@ static void BM_ClassicalSparseTemple(benchmark::State& state) {
   opt.dense = false;
   for (auto _ : state) {
     ClassicalReport rep;
-    RunClassicalCore(frames, opt, &rep);
+    RunClassicalCore(frames, opt, nullptr, &rep);
     state.counters["registered"] = rep.registered;
   }
   state.counters["peak_rss_GiB"] = PeakRssGiB();

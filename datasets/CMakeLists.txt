@@ -1,2 +1,2 @@
-add_library(dage_datasets synthetic_scene.cc loaders.cc colmap_loader.cc)
-target_link_libraries(dage_datasets PUBLIC dage_scene PRIVATE dage_colmap OpenMP::OpenMP_CXX)
+add_library(dage_datasets synthetic_scene.cc loaders.cc colmap_loader.cc intrinsics_spec.cc)
+target_link_libraries(dage_datasets PUBLIC dage_scene dage_formats PRIVATE OpenMP::OpenMP_CXX opencv_calib3d)

@@ -4,7 +4,7 @@
 
 #include "datasets/loaders.h"
 #include "export/colmap_model.h"
-#include "scene/error.h"
+#include "base/error.h"
 
 namespace dage {
 

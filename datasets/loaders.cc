@@ -12,12 +12,12 @@
 #include <sstream>
 
 #include "datasets/synthetic_scene.h"
-#include "scene/atomic_file.h"
-#include "scene/error.h"
-#include "scene/image_io.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
+#include "export/image_io.h"
 #include "scene/json_utils.h"
-#include "scene/npy_io.h"
-#include "scene/ply_io.h"
+#include "export/npy_io.h"
+#include "export/ply_io.h"
 
 namespace dage {
 namespace fs = std::filesystem;

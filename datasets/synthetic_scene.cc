@@ -9,11 +9,11 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 
-#include "scene/atomic_file.h"
-#include "scene/error.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
 #include "scene/json_utils.h"
-#include "scene/npy_io.h"
-#include "scene/ply_io.h"
+#include "export/npy_io.h"
+#include "export/ply_io.h"
 
 namespace dage {
 namespace fs = std::filesystem;

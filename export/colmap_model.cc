@@ -8,8 +8,8 @@
 #include <set>
 #include <sstream>
 
-#include "scene/atomic_file.h"
-#include "scene/error.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
 
 namespace dage {
 namespace fs = std::filesystem;

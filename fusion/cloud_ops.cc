@@ -1,5 +1,7 @@
 #include "fusion/cloud_ops.h"
 
+#include "scene/voxel_cell.h"
+
 #include <pcl/features/normal_3d_omp.h>
 #include <pcl/filters/statistical_outlier_removal.h>
 #include <pcl/kdtree/kdtree_flann.h>
@@ -66,13 +68,12 @@ PointCloud VoxelDownsample(const PointCloud& in, double voxel) {
     int count = 0;
     size_t order = 0;
   };
-  std::unordered_map<uint64_t, Acc> cells;
+  std::unordered_map<VoxelCell, Acc, VoxelCellHash> cells;
   cells.reserve(in.size() / 2);
   const double inv = 1.0 / voxel;
   for (size_t i = 0; i < in.size(); ++i) {
     const Eigen::Vector3f& x = in.points[i];
-    const int64_t ix = int64_t(std::floor(x.x() * inv)), iy = int64_t(std::floor(x.y() * inv)), iz = int64_t(std::floor(x.z() * inv));
-    const uint64_t key = (uint64_t(ix & 0x1fffff) << 42) | (uint64_t(iy & 0x1fffff) << 21) | uint64_t(iz & 0x1fffff);
+    const VoxelCell key = VoxelCell::Of(x.x(), x.y(), x.z(), inv);
     auto [it, inserted] = cells.try_emplace(key);
     Acc& a = it->second;
     if (inserted) a.order = i;

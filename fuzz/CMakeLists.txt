@@ -6,9 +6,8 @@
 set(DAGE_FUZZ_SECONDS 30 CACHE STRING "Seconds each fuzz target runs under ctest")
 set(corpus_root ${CMAKE_CURRENT_BINARY_DIR}/corpus)
 
-add_library(dage_fuzz_readers STATIC ${CMAKE_SOURCE_DIR}/pipeline/workspace.cc ${CMAKE_SOURCE_DIR}/stages/core/dage/safetensors.cc
-            ${CMAKE_SOURCE_DIR}/stages/core/dage/net_config.cc)
-target_link_libraries(dage_fuzz_readers PUBLIC dage_scene dage_colmap dage_datasets)
+add_library(dage_fuzz_readers INTERFACE)
+target_link_libraries(dage_fuzz_readers INTERFACE dage_workspace dage_formats dage_net_base dage_datasets)
 
 set(targets colmap_text colmap_binary ply safetensors manifest net_config dataset_text)
 foreach(t ${targets})

@@ -1,7 +1,7 @@
 // COLMAP text model reader: cameras.txt, images.txt, points3D.txt (parts split by "\n====\n").
 #include "export/colmap_model.h"
 #include "fuzz/fuzz_util.h"
-#include "scene/error.h"
+#include "base/error.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace dage::fuzz;

@@ -6,8 +6,8 @@
 
 #include "datasets/loaders.h"
 #include "fuzz/fuzz_util.h"
-#include "scene/error.h"
-#include "scene/npy_io.h"
+#include "base/error.h"
+#include "export/npy_io.h"
 
 namespace fs = std::filesystem;
 

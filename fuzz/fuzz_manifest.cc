@@ -1,7 +1,7 @@
 // Workspace manifest reader (manifest.json of a workspace folder).
 #include "fuzz/fuzz_util.h"
 #include "pipeline/workspace.h"
-#include "scene/error.h"
+#include "base/error.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace dage::fuzz;

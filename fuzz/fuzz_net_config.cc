@@ -1,6 +1,6 @@
 // Network config reader (JSON in the schema of shared/dage/tiny-config.json).
 #include "fuzz/fuzz_util.h"
-#include "scene/error.h"
+#include "base/error.h"
 #include "stages/core/dage/net_config.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

@@ -1,7 +1,7 @@
 // PLY reader (ASCII and binary; clouds and meshes).
 #include "fuzz/fuzz_util.h"
-#include "scene/error.h"
-#include "scene/ply_io.h"
+#include "base/error.h"
+#include "export/ply_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace dage::fuzz;

@@ -1,7 +1,7 @@
 // safetensors header and layout validation (checkpoints, golden dumps), in memory.
 #include "fuzz/fuzz_util.h"
-#include "scene/error.h"
-#include "stages/core/dage/safetensors.h"
+#include "base/error.h"
+#include "export/safetensors.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {

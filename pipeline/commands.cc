@@ -7,7 +7,7 @@
 #include <sstream>
 
 #include "pipeline/pipeline.h"
-#include "scene/error.h"
+#include "base/error.h"
 #include "scene/json_utils.h"
 
 namespace dage {
@@ -55,7 +55,7 @@ std::string SummariseWorkspace(const std::string& ws) {
   return s.str();
 }
 
-int RunDemo(const std::string& ws, PipelineOptions opt) {
+int RunDemo(const std::string& ws, PipelineOptions opt, const RunOptions& run_in) {
   const std::string scene = ws + "/scene";
   if (!fs::exists(scene + "/cameras.json")) {
     std::fprintf(stderr, "demo: rendering a synthetic scene (12 frames, 640x480) into %s\n", scene.c_str());
@@ -63,12 +63,13 @@ int RunDemo(const std::string& ws, PipelineOptions opt) {
     so.num_frames = 12;
     RunSynth(scene, so);
   }
-  opt.input = scene + "/images";
-  opt.workspace = ws;
+  opt.ingest.input = scene + "/images";
+  RunOptions run = run_in;
+  run.workspace = ws;
   if (opt.eval.gt.empty()) opt.eval.gt = scene;
   if (opt.exporter.formats == "colmap-bin,colmap-txt,ply") opt.exporter.formats = "colmap-bin,colmap-txt,dense,ply,bundler,glb";
-  std::fprintf(stderr, "demo: reconstructing with the %s core\n", opt.core.c_str());
-  const auto outcomes = RunPipeline(opt);
+  std::fprintf(stderr, "demo: reconstructing with the %s core\n", opt.core.type.c_str());
+  const auto outcomes = RunPipeline(opt, run);
   std::printf("dage demo: %s\n", ws.c_str());
   for (const auto& o : outcomes) std::printf("  %-7s %s%s\n", o.stage.c_str(), o.status.c_str(), o.seconds > 0 ? (" (" + std::to_string(int(o.seconds + 0.5)) + " s)").c_str() : "");
   std::printf("%s", SummariseWorkspace(ws).c_str());

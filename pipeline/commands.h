@@ -3,13 +3,13 @@
 #include <string>
 
 #include "datasets/synthetic_scene.h"
-#include "pipeline/stage_options.h"
+#include "pipeline/pipeline_options.h"
 
 namespace dage {
 
 // Generates the synthetic scene (unless already there), reconstructs it with the classical
 // core, exports, evaluates and prints a summary. Returns the process exit code.
-int RunDemo(const std::string& workspace, PipelineOptions base);
+int RunDemo(const std::string& workspace, PipelineOptions base, const RunOptions& run);
 void RunSynth(const std::string& out_dir, const SyntheticOptions& opt);
 // One-paragraph summary of a finished workspace (registered frames, errors, output paths).
 std::string SummariseWorkspace(const std::string& workspace);

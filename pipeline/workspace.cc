@@ -4,10 +4,10 @@
 #include <chrono>
 #include <filesystem>
 
-#include "scene/atomic_file.h"
-#include "scene/error.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
 #include "scene/json_utils.h"
-#include "scene/sha256.h"
+#include "base/content_hash.h"
 
 namespace dage {
 namespace fs = std::filesystem;
@@ -53,6 +53,7 @@ Workspace::Workspace(std::string root) : root_(std::move(root)) {
   } else {
     manifest_ = {{"manifest_version", kManifestVersion}, {"dage_version", DAGE_VERSION}, {"stages", nlohmann::json::object()}};
   }
+  if (manifest_.contains("input_hashes") && manifest_["input_hashes"].is_object()) hash_cache_ = FileHashCache(manifest_["input_hashes"]);
   // Probe writability now, so a read-only folder fails before any work.
   const std::string probe = root_ + "/.write-probe";
   try {
@@ -63,7 +64,11 @@ Workspace::Workspace(std::string root) : root_(std::move(root)) {
   fs::remove(probe, ec);
 }
 
-void Workspace::Save() { WriteFileAtomically(root_ + "/manifest.json", manifest_.dump(1)); }
+void Workspace::Save() {
+  manifest_["manifest_version"] = kManifestVersion;
+  manifest_["input_hashes"] = hash_cache_.Entries();
+  WriteFileAtomically(root_ + "/manifest.json", manifest_.dump(1));
+}
 
 bool Workspace::IsUpToDate(const std::string& stage, const std::string& key) const {
   const auto& st = manifest_.at("stages");
@@ -76,16 +81,16 @@ bool Workspace::IsUpToDate(const std::string& stage, const std::string& key) con
   for (const auto& [rel, sum] : s.at("outputs").items()) {
     const std::string p = root_ + "/" + rel;
     std::error_code ec;  // a name the file system cannot even look up is simply not there
-    if (!fs::is_regular_file(p, ec) || ec || Sha256File(p) != sum.get<std::string>()) return false;
+    if (!fs::is_regular_file(p, ec) || ec || HashFile(p) != sum.get<std::string>()) return false;
   }
   return true;
 }
 
-void Workspace::MarkDone(const std::string& stage, const std::string& key, const nlohmann::json& params,
+void Workspace::MarkDone(const std::string& stage, const std::string& key, const nlohmann::json& params, const nlohmann::json& inputs,
                          const std::vector<std::string>& outputs, double seconds) {
   nlohmann::json outs = nlohmann::json::object();
-  for (const auto& rel : outputs) outs[rel] = Sha256File(root_ + "/" + rel);
-  manifest_["stages"][stage] = {{"status", "done"}, {"key", key}, {"params", params}, {"version", DAGE_VERSION},
+  for (const auto& rel : outputs) outs[rel] = HashFile(root_ + "/" + rel);
+  manifest_["stages"][stage] = {{"status", "done"}, {"key", key}, {"params", params}, {"inputs", inputs}, {"version", DAGE_VERSION},
                                 {"finished", Now()}, {"seconds", seconds}, {"outputs", outs}};
   Save();
 }
@@ -111,7 +116,7 @@ std::string Workspace::OutputDigest(const std::string& stage) const {
   const auto& st = manifest_.at("stages");
   if (!st.contains(stage)) return "";
   const auto& s = st.at(stage);
-  return Sha256Hex(s.value("key", "") + (s.contains("outputs") ? s.at("outputs").dump() : std::string("{}")));
+  return HashBytes(s.value("key", "") + (s.contains("outputs") ? s.at("outputs").dump() : std::string("{}")));
 }
 
 std::string Workspace::Status(const std::string& stage) const {

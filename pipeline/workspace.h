@@ -5,9 +5,12 @@
 #include <string>
 #include <vector>
 
+#include "base/content_hash.h"
+
 namespace dage {
 
-constexpr int kManifestVersion = 1;
+// 2: XXH3-128 checksums, recorded options and input digests.
+constexpr int kManifestVersion = 2;
 
 class Workspace {
  public:
@@ -21,7 +24,8 @@ class Workspace {
   // True when the stage finished with this key and every recorded output still has its checksum.
   bool IsUpToDate(const std::string& stage, const std::string& key) const;
   // Records a finished stage; outputs are paths relative to the root. Writes the manifest.
-  void MarkDone(const std::string& stage, const std::string& key, const nlohmann::json& params,
+  // params: the stage's options; inputs: digests of the external inputs they name.
+  void MarkDone(const std::string& stage, const std::string& key, const nlohmann::json& params, const nlohmann::json& inputs,
                 const std::vector<std::string>& outputs, double seconds = 0.0);
   void MarkSkipped(const std::string& stage, const std::string& key, const std::string& why);
   void MarkFailed(const std::string& stage, const std::string& message);
@@ -30,11 +34,14 @@ class Workspace {
   std::string OutputDigest(const std::string& stage) const;
   std::string Status(const std::string& stage) const;
   const nlohmann::json& Manifest() const { return manifest_; }
+  // Digests of external inputs by (size, mtime, inode), kept in the manifest between runs.
+  FileHashCache& HashCache() { return hash_cache_; }
 
  private:
   void Save();
   std::string root_;
   nlohmann::json manifest_;
+  FileHashCache hash_cache_;
 };
 
 // Lists every file (relative paths) under root/stage, sorted, excluding temporaries.

@@ -1,5 +1,3 @@
-find_package(exiv2 REQUIRED)
-add_library(dage_scene
-  atomic_file.cc sha256.cc npy_io.cc json_utils.cc prediction_io.cc ply_io.cc image_io.cc)
-target_link_libraries(dage_scene PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json
-  PRIVATE exiv2lib)
+# The data model: cameras, poses, frames, predictions, clouds, meshes (headers) and their JSON.
+add_library(dage_scene json_utils.cc)
+target_link_libraries(dage_scene PUBLIC dage_base Eigen3::Eigen opencv_core nlohmann_json::nlohmann_json)

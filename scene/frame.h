@@ -10,6 +10,7 @@ struct Frame {
   std::string name;        // file name of the source image (or video name + index)
   int width = 0;           // original width in pixels
   int height = 0;          // original height in pixels
+  int camera_id = 0;       // frames with one id share one camera (intrinsics)
   cv::Mat image;           // CV_8UC3, RGB order, EXIF orientation applied
   std::optional<double> focal_mm;          // EXIF FocalLength
   std::optional<double> focal_35mm;        // EXIF FocalLengthIn35mmFilm

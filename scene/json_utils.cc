@@ -2,8 +2,8 @@
 
 #include <cmath>
 
-#include "scene/atomic_file.h"
-#include "scene/error.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
 
 namespace dage {
 

@@ -19,6 +19,7 @@ struct FramePrediction {
   Intrinsics intrinsics;     // at the pointmap resolution
   Pose pose;                 // camera-to-world, OpenCV axes
   int original_width = 0, original_height = 0;
+  std::string points_path, confidence_path;  // where the maps were read from ("" when computed)
 };
 
 struct Prediction {

@@ -8,7 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "datasets/loaders.h"
-#include "scene/error.h"
+#include "base/error.h"
 #include "stages/core/classical/classical_core.h"
 #include "stages/core/classical/features.h"
 #include "stages/core/classical/patch_match.h"
@@ -50,7 +50,7 @@ TrajectoryMetrics PoseErrors(const Prediction& p, const GroundTruth& gt, int* re
 std::string CoreError(const std::vector<Frame>& frames, ClassicalOptions opt = {}) {
   opt.dense = false;
   try {
-    RunClassicalCore(frames, opt, nullptr);
+    RunClassicalCore(frames, opt, nullptr, nullptr);
   } catch (const Error& e) {
     return e.what();
   }
@@ -130,7 +130,7 @@ TEST(ClassicalSynthetic, PosesAndDenseDepth) {
   const GroundTruth gt = LoadGroundTruth(test::CachedSceneDir(320, 240, 10));
   ClassicalOptions opt;
   ClassicalReport rep;
-  const Prediction p = RunClassicalCore(test::FramesFromImages(sc.images), opt, &rep);
+  const Prediction p = RunClassicalCore(test::FramesFromImages(sc.images), opt, nullptr, &rep);
   int reg = 0;
   const auto tm = PoseErrors(p, gt, &reg);
   EXPECT_EQ(reg, 10);
@@ -150,7 +150,7 @@ TEST(ClassicalReal, TempleSparseRing) {
   const GroundTruth gt = LoadGroundTruth(test::SharedDir() + "/datasets/templeSparseRing");
   ClassicalOptions opt;
   opt.dense = false;
-  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, nullptr);
+  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, nullptr, nullptr);
   int reg = 0;
   const auto tm = PoseErrors(p, gt, &reg);
   // COLMAP 3.8 on this machine: 13 of 16, 1.85 mm, 0.80 deg (see ../shared/datasets/README.md).
@@ -168,8 +168,7 @@ TEST(ClassicalReal, SevenScenesFiftyFramesWithGivenIntrinsics) {
   ASSERT_EQ(gt.size(), 50u);
   ClassicalOptions opt;
   opt.dense = false;
-  opt.known_intrinsics = gt.intrinsics[0];
-  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, nullptr);
+  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, &gt.intrinsics[0], nullptr);
   int reg = 0;
   const auto tm = PoseErrors(p, gt, &reg);
   EXPECT_EQ(reg, 50);
@@ -184,8 +183,7 @@ DepthMetrics SevenScenesDenseDepth(int every, int last) {
   sel.last = last;
   const GroundTruth gt = Load7Scenes(test::SharedDir() + "/datasets/7scenes-seq", sel);
   ClassicalOptions opt;
-  opt.known_intrinsics = gt.intrinsics[0];
-  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, nullptr);
+  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, &gt.intrinsics[0], nullptr);
   for (size_t i = 0; i < p.frames.size(); ++i) EXPECT_TRUE(p.frames[i].registered) << gt.names[i];
   const std::vector<cv::Mat> pd = DepthMaps(p), gd = gt.depth;
   const auto dm = EvaluateDepth(pd, gd, false, 1.25);
@@ -253,7 +251,7 @@ TEST(ClassicalDegenerate, TwoDisjointScenesKeepOneAndNameTheRest) {
   ClassicalOptions opt;
   opt.dense = false;
   ClassicalReport rep;
-  const Prediction p = RunClassicalCore(test::FramesFromImages(imgs), opt, &rep);
+  const Prediction p = RunClassicalCore(test::FramesFromImages(imgs), opt, nullptr, &rep);
   EXPECT_EQ(rep.registered, 6);
   ASSERT_EQ(rep.unregistered.size(), 4u);
   EXPECT_EQ(rep.unregistered[0], "00006.png");

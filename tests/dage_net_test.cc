@@ -12,9 +12,9 @@
 #include <set>
 #include <sstream>
 
-#include "scene/atomic_file.h"
-#include "scene/error.h"
-#include "scene/prediction_io.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
+#include "export/prediction_io.h"
 #include "stages/core/dage/dage_model.h"
 #include "stages/core/dage/focal_shift.h"
 #include "stages/core/dage/layers.h"

@@ -8,7 +8,7 @@
 
 #include "datasets/loaders.h"
 #include "fusion/alignment.h"
-#include "scene/error.h"
+#include "base/error.h"
 #include "stages/eval/metrics.h"
 #include "tests/test_util.h"
 

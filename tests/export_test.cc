@@ -12,12 +12,12 @@
 
 #include "export/colmap_model.h"
 #include "fusion/alignment.h"
-#include "scene/atomic_file.h"
-#include "scene/error.h"
-#include "scene/ply_io.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
+#include "export/ply_io.h"
 #include "stages/eval/metrics.h"
 #include "stages/export/dense_workspace.h"
-#include "stages/export/export_stage.h"
+#include "stages/export/run_export.h"
 #include "tests/test_util.h"
 
 using namespace dage;

@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <thread>
 
-#include "scene/atomic_file.h"
+#include "base/atomic_file.h"
 #include "scene/json_utils.h"
 #include "tests/test_util.h"
 
@@ -30,7 +30,7 @@ TEST(Workspace, RerunWithSameParametersDoesNoWork) {
   EXPECT_EQ(m1["stages"]["ingest"]["status"], "done");
   EXPECT_EQ(m1["stages"]["core"]["status"], "done");
   EXPECT_FALSE(m1["stages"]["core"]["outputs"].empty());
-  for (const auto& [rel, sum] : m1["stages"]["core"]["outputs"].items()) EXPECT_EQ(Sha256File(ws + "/" + rel), sum.get<std::string>());
+  for (const auto& [rel, sum] : m1["stages"]["core"]["outputs"].items()) EXPECT_EQ(HashFile(ws + "/" + rel), sum.get<std::string>());
   ASSERT_EQ(test::RunDage("reconstruct " + Images() + " -o " + ws + " --sparse-only --until core", &out), 0) << out;
   EXPECT_NE(out.find("core    up-to-date"), std::string::npos) << out;
   EXPECT_NE(out.find("ingest  up-to-date"), std::string::npos) << out;

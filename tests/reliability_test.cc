@@ -17,7 +17,7 @@
 #include <sstream>
 #include <thread>
 
-#include "scene/atomic_file.h"
+#include "base/atomic_file.h"
 #include "scene/json_utils.h"
 #include <cstring>
 #include <fstream>
@@ -69,7 +69,7 @@ std::map<std::string, std::string> OutputChecksums(const std::string& ws) {
     if (s.value("status", "") != "done") continue;
     for (const auto& [rel, sum] : s["outputs"].items()) {
       if (rel.find("report") != std::string::npos) continue;
-      EXPECT_EQ(Sha256File(ws + "/" + rel), sum.get<std::string>()) << rel << " does not match its recorded checksum";
+      EXPECT_EQ(HashFile(ws + "/" + rel), sum.get<std::string>()) << rel << " does not match its recorded checksum";
       out[rel] = sum.get<std::string>();
     }
   }

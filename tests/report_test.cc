@@ -10,9 +10,9 @@
 #include <regex>
 
 #include "datasets/loaders.h"
-#include "scene/atomic_file.h"
+#include "base/atomic_file.h"
 #include "scene/json_utils.h"
-#include "scene/prediction_io.h"
+#include "export/prediction_io.h"
 #include "tests/test_util.h"
 
 using namespace dage;

@@ -5,17 +5,18 @@
 #include <filesystem>
 #include <fstream>
 
-#include "scene/atomic_file.h"
+#include "base/atomic_file.h"
 #include "scene/camera.h"
-#include "scene/error.h"
-#include "scene/npy_io.h"
-#include "scene/ply_io.h"
+#include "base/error.h"
+#include "export/npy_io.h"
+#include "export/ply_io.h"
 #include "scene/pose.h"
-#include "scene/prediction_io.h"
-#include "scene/sha256.h"
+#include "export/prediction_io.h"
+#include "base/content_hash.h"
 #include "tests/test_util.h"
 
 using namespace dage;
+namespace fs = std::filesystem;
 
 TEST(Pose, InverseComposesToIdentity) {
   Pose p;
@@ -58,10 +59,36 @@ TEST(Intrinsics, RescaleMapsPixelEdgesToPixelEdges) {
   EXPECT_NEAR(r.Project(ray_right).y(), 149.5, 1e-12);
 }
 
-TEST(Sha256, KnownVectors) {
-  EXPECT_EQ(Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
-  EXPECT_EQ(Sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
-  EXPECT_EQ(Sha256Hex(std::string(1000, 'a')), "41edece42d63e8d9bf515a9ba6932e1c20cbc9f5a5d134645adb5db1b9737ea3");
+TEST(ContentHash, KnownVectorAndStreaming) {
+  EXPECT_EQ(HashBytes(""), "99aa06d3014798d86001c324468d497f");  // XXH3-128 of the empty string
+  test::TempDir t("hash");
+  std::string big(3 << 20, 'x');  // over the 1 MiB read buffer
+  big[12345] = 'y';
+  WriteFileAtomically(t.path + "/a.bin", big);
+  EXPECT_EQ(HashFile(t.path + "/a.bin"), HashBytes(big));
+  EXPECT_NE(HashBytes("abc"), HashBytes("abd"));
+}
+
+TEST(ContentHash, CacheRereadsOnlyChangedFilesAndFoldersHashByContent) {
+  test::TempDir t("hashcache");
+  fs::create_directories(t.path + "/in/sub");
+  WriteFileAtomically(t.path + "/in/a.txt", "one");
+  WriteFileAtomically(t.path + "/in/sub/b.txt", "two");
+  FileHashCache cache;
+  const std::string d1 = HashPathContents(t.path + "/in", &cache);
+  EXPECT_EQ(cache.Entries().size(), 2u);
+  EXPECT_EQ(HashPathContents(t.path + "/in", &cache), d1);
+  // A folder's digest is its contents', wherever it lies.
+  fs::create_directories(t.path + "/copy");
+  fs::copy(t.path + "/in", t.path + "/copy/in", fs::copy_options::recursive);
+  EXPECT_EQ(HashPathContents(t.path + "/copy/in", nullptr), d1);
+  WriteFileAtomically(t.path + "/in/sub/b.txt", "TWO");
+  EXPECT_NE(HashPathContents(t.path + "/in", &cache), d1);
+  EXPECT_EQ(HashPathContents(t.path + "/nothing-here", &cache), "absent");
+  // A stale cache entry (same path, other stamp) is not trusted.
+  nlohmann::json e = cache.Entries();
+  FileHashCache reloaded(e);
+  EXPECT_EQ(HashPathContents(t.path + "/in", &reloaded), HashPathContents(t.path + "/in", nullptr));
 }
 
 TEST(Npy, RoundTripAndTruncation) {

@@ -1,6 +1,6 @@
 #include "tests/test_util.h"
 
-#include "scene/atomic_file.h"
+#include "base/atomic_file.h"
 
 #include <sys/wait.h>
 #include <unistd.h>

@@ -4,8 +4,9 @@
 
 #include <cmath>
 
-#include "pipeline/progress.h"
-#include "scene/error.h"
+#include "base/progress.h"
+#include "base/error.h"
+#include "base/threads.h"
 #include "stages/core/dage/net_runner.h"
 
 namespace dage {
@@ -25,6 +26,7 @@ Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& 
     names.push_back(f.name);
   }
   net::NetRunOptions nopt;
+  nopt.threads = WorkerThreads();
   nopt.config = opt.config;
   nopt.section = opt.section;
   nopt.weights = opt.weights;

@@ -9,9 +9,9 @@
 #include <sstream>
 
 #include "fusion/cloud_ops.h"
-#include "scene/atomic_file.h"
-#include "scene/error.h"
-#include "scene/ply_io.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
+#include "export/ply_io.h"
 #include "stages/eval/metrics.h"
 #include "stages/eval/report.h"
 

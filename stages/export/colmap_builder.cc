@@ -3,8 +3,9 @@
 #include <cmath>
 #include <unordered_set>
 
-#include "scene/error.h"
-#include "stages/export/export_stage.h"
+#include "base/error.h"
+#include "stages/export/run_export.h"
+#include "scene/voxel_cell.h"
 
 namespace dage {
 namespace {
@@ -30,6 +31,8 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
   const int n = int(pred.frames.size());
   std::vector<uint32_t> image_id(n, 0);
   std::vector<Intrinsics> full(n);
+  bool frames_have_own_cameras = false;  // ingest gave frames their own cameras (--camera per-frame)
+  for (const auto& f : frames) frames_have_own_cameras |= f.camera_id != frames[0].camera_id;
   // Cameras at the original resolution.
   for (int i = 0; i < n; ++i) {
     const auto& f = pred.frames[i];
@@ -43,7 +46,7 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
     cam.height = H;
     cam.params = CameraParams(opt.camera_model, full[i]);
     uint32_t cid = 0;
-    if (!opt.per_frame_cameras)
+    if (!opt.per_frame_cameras && !frames_have_own_cameras)
       for (const auto& [id, c] : m.cameras)
         if (c.width == cam.width && c.height == cam.height && c.params == cam.params) cid = id;
     if (cid == 0) {
@@ -105,7 +108,7 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
         if (f.registered) { lo = lo.cwiseMin(f.pose.t); hi = hi.cwiseMax(f.pose.t); }
       voxel = opt.voxel_rel * std::max(1e-9, (hi - lo).norm());
     }
-    std::unordered_set<uint64_t> used_voxels;
+    std::unordered_set<VoxelCell, VoxelCellHash> used_voxels;
     for (int i = 0; i < n; ++i) {
       const auto& f = pred.frames[i];
       if (!image_id[i] || f.points.empty()) continue;
@@ -116,9 +119,8 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
           if (!Valid(pc) || !(f.confidence.at<float>(y, x) > 0)) continue;
           const Eigen::Vector3d Xw = f.pose.CameraToWorld(Eigen::Vector3d(pc[0], pc[1], pc[2]));
           if (voxel > 0) {
-            const Eigen::Vector3d c = (Xw / voxel).array().floor();
-            const uint64_t key = (uint64_t(int64_t(c.x()) & 0x1fffff) << 42) | (uint64_t(int64_t(c.y()) & 0x1fffff) << 21) | uint64_t(int64_t(c.z()) & 0x1fffff);
-            if (!used_voxels.insert(key).second) continue;
+            const VoxelCell cell{int64_t(std::floor(Xw.x() / voxel)), int64_t(std::floor(Xw.y() / voxel)), int64_t(std::floor(Xw.z() / voxel))};
+            if (!used_voxels.insert(cell).second) continue;
           }
           std::vector<std::pair<int, Eigen::Vector2d>> obs;
           obs.push_back({i, Eigen::Vector2d((x + 0.5) * sx, (y + 0.5) * sy)});

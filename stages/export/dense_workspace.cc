@@ -7,8 +7,8 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
-#include "scene/atomic_file.h"
-#include "scene/error.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
 
 namespace dage {
 namespace fs = std::filesystem;

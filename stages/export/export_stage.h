@@ -1,22 +1,10 @@
-// Export: COLMAP sparse model (text/binary) with multi-view tracks, COLMAP dense workspace,
-// PLY, Bundler and glTF binary.
+// The export stage as a pipeline object (see base/stage.h).
 #pragma once
-#include <string>
-#include <vector>
+#include <memory>
 
-#include "export/colmap_model.h"
-#include "scene/frame.h"
-#include "scene/prediction.h"
+#include "base/stage.h"
 #include "stages/export/export_options.h"
 
 namespace dage {
-
-// Builds the COLMAP model from a prediction: cameras at the original resolution, tracks from
-// the sparse model or from the pointmaps (occlusion-tested projections).
-ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction& pred, const ExportOptions& opt);
-
-// Writes every requested format under out_dir. frames_dir holds the ingested images.
-void RunExport(const std::string& frames_dir, const std::vector<Frame>& frames, const Prediction& pred, const std::string& cloud_ply,
-               const std::string& mesh_ply, const std::string& out_dir, const ExportOptions& opt);
-
+std::unique_ptr<Stage> MakeExportStage(ExportOptions& options);
 }  // namespace dage

@@ -1,2 +1,2 @@
-add_library(dage_fuse fuse.cc)
-target_link_libraries(dage_fuse PUBLIC dage_scene PRIVATE dage_fusion dage_progress opencv_imgproc opencv_imgcodecs spdlog::spdlog OpenMP::OpenMP_CXX)
+add_library(dage_fuse fuse.cc fuse_stage.cc)
+target_link_libraries(dage_fuse PUBLIC dage_scene PRIVATE dage_fusion dage_formats opencv_imgproc opencv_imgcodecs spdlog::spdlog OpenMP::OpenMP_CXX)

@@ -10,8 +10,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "fusion/cloud_ops.h"
-#include "pipeline/progress.h"
-#include "scene/error.h"
+#include "base/progress.h"
+#include "base/error.h"
 
 namespace dage {
 namespace fs = std::filesystem;
@@ -109,7 +109,7 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
     }
     std::sort(c.begin(), c.end());
     std::vector<int> out;
-    for (size_t k = 0; k < std::min<size_t>(c.size(), 10); ++k) out.push_back(c[k].second);
+    for (size_t k = 0; k < std::min<size_t>(c.size(), size_t(std::max(0, opt.consistency_neighbours))); ++k) out.push_back(c[k].second);
     return out;
   };
   std::vector<PointCloud> per_frame(n);
@@ -171,10 +171,11 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
     for (int i = 0; i < n; ++i) {
       PointCloud& pc = per_frame[i];
       if (pc.size() == 0) continue;
-      if (model.size() > 1000) {
-        PointCloud src = VoxelDownsample(pc, rep.extent * 0.004);
+      if (model.size() > size_t(std::max(0, opt.icp_min_model_points))) {
+        PointCloud src = VoxelDownsample(pc, rep.extent * opt.icp_voxel_rel);
         bool conv = false;
-        const Sim3 T = IcpPointToPlane(src, VoxelDownsample(model, rep.extent * 0.004), rep.extent * 0.02, 30, &conv);
+        const Sim3 T = IcpPointToPlane(src, VoxelDownsample(model, rep.extent * opt.icp_voxel_rel), rep.extent * opt.icp_max_distance_rel,
+                                       opt.icp_iterations, &conv);
         const double rot = RotationAngleDeg(T.R, Eigen::Matrix3d::Identity());
         if (!conv || T.t.norm() > opt.icp_max_translation_rel * rep.extent || rot > opt.icp_max_rotation_deg) {
           rep.icp_rejected.push_back(pred.frames[i].name + ": ICP moved " + std::to_string(T.t.norm()) + " / " + std::to_string(rot) + " deg (or did not converge); frame kept as predicted");
@@ -185,6 +186,7 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
           Pose& P = pred.frames[i].pose;
           P.R = T.R * P.R;
           P.t = (T.R * (s * P.t) + T.t) / s;
+          rep.icp_moved.push_back({{"frame", pred.frames[i].name}, {"translation", T.t.norm()}, {"rotation_deg", rot}});
         }
       }
       model.points.insert(model.points.end(), pc.points.begin(), pc.points.end());

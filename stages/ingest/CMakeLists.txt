@@ -1,2 +1,2 @@
-add_library(dage_ingest ingest.cc)
-target_link_libraries(dage_ingest PUBLIC dage_scene dage_progress PRIVATE opencv_videoio)
+add_library(dage_ingest ingest.cc ingest_stage.cc)
+target_link_libraries(dage_ingest PUBLIC dage_scene dage_formats PRIVATE opencv_videoio spdlog::spdlog)

@@ -9,10 +9,10 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
-#include "pipeline/progress.h"
-#include "scene/atomic_file.h"
-#include "scene/error.h"
-#include "scene/image_io.h"
+#include "base/progress.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
+#include "export/image_io.h"
 #include "scene/json_utils.h"
 
 namespace dage {
@@ -35,14 +35,15 @@ void SaveFrame(const std::string& dir, int index, const Frame& f) {
 }
 
 nlohmann::json FrameJson(const Frame& f, int i, const std::string& source) {
-  nlohmann::json j = {{"name", f.name}, {"file", FrameFile(i)}, {"source", source}, {"width", f.width}, {"height", f.height}};
+  nlohmann::json j = {{"name", f.name}, {"file", FrameFile(i)}, {"source", source}, {"width", f.width}, {"height", f.height},
+                      {"camera_id", f.camera_id}};
   if (f.focal_mm) j["focal_mm"] = *f.focal_mm;
   if (f.focal_35mm) j["focal_35mm"] = *f.focal_35mm;
   return j;
 }
 
 void CheckResolutions(const std::vector<Frame>& frames, const IngestOptions& opt, std::vector<std::string>& problems) {
-  if (opt.per_frame_camera || frames.empty()) return;
+  if (opt.PerFrameCamera() || frames.empty()) return;
   for (const auto& f : frames)
     if (f.width != frames[0].width || f.height != frames[0].height)
       problems.push_back(f.name + ": resolution " + std::to_string(f.width) + "x" + std::to_string(f.height) + " differs from " +
@@ -51,7 +52,9 @@ void CheckResolutions(const std::vector<Frame>& frames, const IngestOptions& opt
 }
 
 IngestReport IngestVideo(const std::string& input, const std::string& dir, const IngestOptions& opt) {
-  cv::VideoCapture cap(input);
+  // FFmpeg, named: letting OpenCV try every backend it was built with (GStreamer, V4L, ...)
+  // makes the result and the messages depend on the machine's plugins.
+  cv::VideoCapture cap(input, cv::CAP_FFMPEG);
   if (!cap.isOpened()) Fail(input, "cannot be opened as a video", "check the file or convert it to mp4 (H.264)");
   IngestReport rep;
   nlohmann::json frames = nlohmann::json::array();
@@ -104,6 +107,7 @@ IngestReport RunIngest(const std::string& input, const std::string& dir, const I
   for (const auto& f : files) {
     if (!opt.glob.empty() && ::fnmatch(opt.glob.c_str(), fs::path(f).filename().c_str(), 0) != 0) continue;
     if (HasImageExtension(f)) images.push_back(f);
+    else rep.ignored.push_back(fs::path(f).filename().string());
   }
   if (images.empty()) {
     Fail(input, files.empty() ? "is an empty folder" : "holds no image files (" + std::to_string(files.size()) + " other files)",
@@ -159,10 +163,11 @@ IngestReport RunIngest(const std::string& input, const std::string& dir, const I
       rep.problems.push_back(e.what());
       continue;
     }
-    if (!opt.per_frame_camera && kept > 0 && (f.width != out[0]["width"].get<int>() || f.height != out[0]["height"].get<int>())) {
+    if (!opt.PerFrameCamera() && kept > 0 && (f.width != out[0]["width"].get<int>() || f.height != out[0]["height"].get<int>())) {
       rep.problems.push_back(f.name + ": resolution differs; skipped");
       continue;
     }
+    f.camera_id = opt.PerFrameCamera() ? kept : 0;
     SaveFrame(dir, kept, f);
     out.push_back(FrameJson(f, kept, sources[i]));
     ++kept;
@@ -174,29 +179,6 @@ IngestReport RunIngest(const std::string& input, const std::string& dir, const I
   rep.frames = kept;
   WriteFileAtomically(dir + "/frames.json", nlohmann::json({{"input", input}, {"frames", out}}).dump(1));
   return rep;
-}
-
-std::vector<Frame> LoadFrames(const std::string& dir, bool with_images) {
-  const nlohmann::json j = ReadJsonFile(dir + "/frames.json");
-  std::vector<Frame> frames;
-  try {
-    for (const auto& fj : j.at("frames")) {
-      Frame f;
-      f.name = fj.at("name");
-      f.width = fj.at("width");
-      f.height = fj.at("height");
-      if (fj.contains("focal_mm")) f.focal_mm = fj["focal_mm"].get<double>();
-      if (fj.contains("focal_35mm")) f.focal_35mm = fj["focal_35mm"].get<double>();
-      if (with_images) {
-        f.image = ReadImageRgb8(dir + "/" + fj.at("file").get<std::string>());
-        if (f.image.cols != f.width || f.image.rows != f.height) Fail(dir + "/" + fj.at("file").get<std::string>(), "size differs from frames.json", "re-run ingest");
-      }
-      frames.push_back(std::move(f));
-    }
-  } catch (const nlohmann::json::exception& e) {
-    Fail(dir + "/frames.json", std::string("malformed (") + e.what() + ")", "re-run ingest");
-  }
-  return frames;
 }
 
 }  // namespace dage

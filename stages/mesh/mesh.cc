@@ -21,7 +21,7 @@
 #include <set>
 
 #include "fusion/cloud_ops.h"
-#include "scene/error.h"
+#include "base/error.h"
 
 namespace dage {
 namespace {

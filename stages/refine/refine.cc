@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "fusion/alignment.h"
-#include "scene/error.h"
+#include "base/error.h"
 #include "stages/core/classical/bundle_adjustment.h"
 #include "stages/core/classical/features.h"
 #include "stages/core/classical/incremental_mapper.h"

@@ -5,9 +5,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <map>
 
-#include "pipeline/progress.h"
-#include "scene/error.h"
+#include "base/progress.h"
+#include "base/error.h"
 #include "stages/core/classical/features.h"
 #include "stages/core/classical/incremental_mapper.h"
 #include "stages/core/classical/matching.h"
@@ -15,7 +16,8 @@
 
 namespace dage {
 
-Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, ClassicalReport* report) {
+Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const Intrinsics* known_intrinsics,
+                            ClassicalReport* report) {
   const auto t0 = std::chrono::steady_clock::now();
   const int n = int(frames.size());
   if (n < 2) Fail("", "the classical core needs at least 2 frames, got " + std::to_string(n), "add more overlapping images");
@@ -45,23 +47,34 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     c.f = opt.default_focal_factor * std::max(f.width, f.height);
     return c;
   };
-  if (opt.known_intrinsics) {
-    const Intrinsics in = (opt.known_intrinsics->width == 0 || opt.known_intrinsics->width == frames[0].width) ? *opt.known_intrinsics
-                                                                          : opt.known_intrinsics->Rescaled(frames[0].width, frames[0].height);
+  // Frames share a camera when ingest gave them one camera id.
+  bool per_frame_camera = false;
+  for (const auto& f : frames) per_frame_camera |= f.camera_id != frames[0].camera_id;
+  if (known_intrinsics && per_frame_camera)
+    Fail("--intrinsics", "gives one fixed camera, but the frames have several (--camera per-frame)", "drop one of them");
+  if (known_intrinsics) {
+    const Intrinsics in = (known_intrinsics->width == 0 || known_intrinsics->width == frames[0].width) ? *known_intrinsics
+                                                                          : known_intrinsics->Rescaled(frames[0].width, frames[0].height);
     SfmCamera c;
     c.f = 0.5 * (in.fx + in.fy);
     c.cx = in.cx;
     c.cy = in.cy;
     cams.push_back(c);
     focal_known = true;
-  } else if (opt.per_frame_camera) {
+  } else if (per_frame_camera) {
     focal_known = true;
+    std::map<int, int> index_of_id;
     for (int i = 0; i < n; ++i) {
+      const auto it = index_of_id.find(frames[i].camera_id);
+      if (it != index_of_id.end()) {
+        cam_of[i] = it->second;
+        continue;
+      }
       SfmCamera c = make_cam(frames[i]);
       if (frames[i].ExifFocalPixels() > 0) c.f = frames[i].ExifFocalPixels();
       else focal_known = false;
+      cam_of[i] = index_of_id[frames[i].camera_id] = int(cams.size());
       cams.push_back(c);
-      cam_of[i] = i;
     }
   } else {
     SfmCamera c = make_cam(frames[0]);
@@ -81,7 +94,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   auto verified = MatchAndVerify(feats, pairs_to_match, K, focal_known, opt.matching);
   spdlog::info("classical: {} of {} pairs verified", verified.size(), pairs_to_match.size());
   const double f_initial = cams[0].f;
-  if (opt.self_calibrate && !focal_known && !opt.per_frame_camera && !verified.empty()) {
+  if (opt.self_calibrate && !focal_known && !per_frame_camera && !verified.empty()) {
     const double side = std::max(frames[0].width, frames[0].height);
     const double f = EstimateFocalFromFundamentals(verified, cams[0].cx, cams[0].cy, 0.3 * side, 6.0 * side);
     if (f > 0) {
@@ -93,7 +106,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   spdlog::info("classical: features {:.1f} s, matching {:.1f} s", std::chrono::duration<double>(t_feat - t0).count(),
                std::chrono::duration<double>(t_match - t_feat).count());
   MapperOptions mo = opt.mapper;
-  if (opt.known_intrinsics) {
+  if (known_intrinsics) {
     mo.refine_focal = false;
     mo.refine_principal_point = false;
   }

@@ -20,6 +20,8 @@ struct ClassicalReport {
   double seconds_sparse = 0, seconds_dense = 0;
 };
 
-Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, ClassicalReport* report);
+// known_intrinsics (may be null): one fixed camera for every frame, at any resolution of the frames.
+Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const Intrinsics* known_intrinsics,
+                            ClassicalReport* report);
 
 }  // namespace dage

@@ -9,8 +9,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
-#include "pipeline/progress.h"
-#include "scene/error.h"
+#include "base/progress.h"
+#include "base/error.h"
 #include "stages/core/classical/bundle_adjustment.h"
 
 namespace dage {

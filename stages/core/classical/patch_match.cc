@@ -9,7 +9,7 @@
 #include <map>
 #include <opencv2/imgproc.hpp>
 
-#include "pipeline/progress.h"
+#include "base/progress.h"
 
 namespace dage {
 namespace {

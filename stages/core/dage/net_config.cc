@@ -3,7 +3,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "scene/error.h"
+#include "base/error.h"
 
 namespace dage::net {
 namespace {

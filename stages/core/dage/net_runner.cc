@@ -1,11 +1,13 @@
 #include "stages/core/dage/net_runner.h"
 
+#include <mutex>
+
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 
 #include <nlohmann/json.hpp>
 
-#include "scene/error.h"
+#include "base/error.h"
 #include "stages/core/dage/dage_model.h"
 #include "stages/core/dage/preprocess.h"
 
@@ -50,7 +52,12 @@ NetRunResult RunDageNetwork(const std::vector<cv::Mat>& frames, const NetRunOpti
       Fail(names.size() > i ? names[i] : "frame " + std::to_string(i), "has a different size from the first frame",
            "the network takes frames of one size: resize or split the input");
   }
-  if (opt.threads > 0) at::set_num_threads(opt.threads);
+  if (opt.threads > 0) {
+    // The inter-op pool can be sized once per process, before its first use.
+    static std::once_flag interop_once;
+    std::call_once(interop_once, [&] { at::set_num_interop_threads(opt.threads); });
+    at::set_num_threads(opt.threads);
+  }
   const NetConfig cfg = LoadNetConfig(opt.config, opt.section);
   DageModel model(cfg, ParamStore::FromCheckpoint(opt.weights));
 

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "scene/error.h"
+#include "base/error.h"
 
 namespace dage::net {
 namespace {

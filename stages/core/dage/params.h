@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "stages/core/dage/safetensors.h"
+#include "export/safetensors.h"
 
 namespace dage::net {
 

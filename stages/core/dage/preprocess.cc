@@ -4,7 +4,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
-#include "scene/error.h"
+#include "base/error.h"
 
 namespace dage::net {
 

@@ -1,11 +1,11 @@
-#include "scene/npy_io.h"
+#include "export/npy_io.h"
 
 #include <cstring>
 #include <fstream>
 #include <sstream>
 
-#include "scene/atomic_file.h"
-#include "scene/error.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
 
 namespace dage {
 

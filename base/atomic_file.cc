@@ -1,4 +1,4 @@
-#include "scene/atomic_file.h"
+#include "base/atomic_file.h"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -9,8 +9,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "scene/error.h"
-#include "scene/sha256.h"
+#include "base/error.h"
+
 
 namespace dage {
 namespace fs = std::filesystem;
@@ -76,6 +76,5 @@ std::string ReadFile(const std::string& path) {
   return ss.str();
 }
 
-std::string Sha256File(const std::string& path) { return Sha256Hex(ReadFile(path)); }
 
 }  // namespace dage

@@ -1,13 +1,13 @@
-#include "scene/prediction_io.h"
+#include "export/prediction_io.h"
 
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 
-#include "scene/atomic_file.h"
-#include "scene/error.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
 #include "scene/json_utils.h"
-#include "scene/npy_io.h"
+#include "export/npy_io.h"
 
 namespace dage {
 namespace fs = std::filesystem;
@@ -18,7 +18,7 @@ static std::string FrameStem(size_t i) {
   return b;
 }
 
-void WritePrediction(const std::string& dir, const Prediction& p) {
+void WritePrediction(const std::string& dir, const Prediction& p, bool reference_maps) {
   fs::create_directories(dir);
   nlohmann::json j;
   j["core"] = p.core;
@@ -33,7 +33,12 @@ void WritePrediction(const std::string& dir, const Prediction& p) {
       fj["intrinsics"] = ToJson(f.intrinsics);
       fj["pose_c2w"] = ToJson(f.pose);
       const std::string stem = FrameStem(i);
-      if (!f.points.empty()) {
+      if (reference_maps && !f.points.empty()) {
+        if (f.points_path.empty() || f.confidence_path.empty())
+          Fail(dir, "frame '" + f.name + "' has maps that were not read from a prediction folder", "write the prediction in full");
+        fj["points"] = fs::relative(f.points_path, dir).string();
+        fj["confidence"] = fs::relative(f.confidence_path, dir).string();
+      } else if (!f.points.empty()) {
         WriteMatNpy(dir + "/" + stem + ".points.npy", f.points);
         WriteMatNpy(dir + "/" + stem + ".conf.npy", f.confidence);
         fj["points"] = stem + ".points.npy";
@@ -94,8 +99,12 @@ Prediction ReadPrediction(const std::string& dir) {
         f.intrinsics = IntrinsicsFromJson(fj.at("intrinsics"));
         f.pose = PoseFromJson(fj.at("pose_c2w"));
         if (fj.contains("points")) {
-          f.points = ReadMatNpy(dir + "/" + fj.at("points").get<std::string>());
-          f.confidence = ReadMatNpy(dir + "/" + fj.at("confidence").get<std::string>());
+          // Paths are relative to this folder; a prediction that only changed poses names the
+          // maps of the one it came from ("../core/00000.points.npy").
+          f.points_path = fs::weakly_canonical(fs::path(dir) / fj.at("points").get<std::string>()).string();
+          f.confidence_path = fs::weakly_canonical(fs::path(dir) / fj.at("confidence").get<std::string>()).string();
+          f.points = ReadMatNpy(f.points_path);
+          f.confidence = ReadMatNpy(f.confidence_path);
         }
       }
       p.frames.push_back(std::move(f));
@@ -109,7 +118,7 @@ Prediction ReadPrediction(const std::string& dir) {
     if (!f.registered) continue;
     if (!PoseFinite(f.pose)) Fail(jpath, "pose of frame '" + f.name + "' has NaN/inf", "re-run the core stage");
     if (f.points.empty()) continue;
-    const std::string fp = dir + "/" + FrameStem(i) + ".points.npy";
+    const std::string fp = f.points_path;
     if (f.points.type() != CV_32FC3 || f.confidence.type() != CV_32F || f.points.size() != f.confidence.size())
       Fail(fp, "point/confidence maps have the wrong type or size", "re-run the core stage");
     if (f.points.cols != f.intrinsics.width || f.points.rows != f.intrinsics.height)

@@ -1,12 +1,12 @@
 // The only file that includes tinygltf (Debian's shared libtinygltf provides the implementation).
-#include "stages/export/gltf_writer.h"
+#include "export/gltf.h"
 
 #include <tiny_gltf.h>
 
 #include <cstring>
 
-#include "scene/atomic_file.h"
-#include "scene/error.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
 
 namespace dage {
 namespace {

@@ -8,7 +8,9 @@
 
 namespace dage {
 
-void WritePrediction(const std::string& dir, const Prediction& p);
+// reference_maps: frames' pointmaps are not copied; prediction.json names the files they were
+// read from (relative paths), for a stage that changes only poses.
+void WritePrediction(const std::string& dir, const Prediction& p, bool reference_maps = false);
 // Validates everything it reads: finite poses and scale, map sizes matching the intrinsics,
 // no inf, NaN only where the confidence is 0.
 Prediction ReadPrediction(const std::string& dir);

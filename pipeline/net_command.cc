@@ -1,11 +1,12 @@
-#include "stages/core/dage_net_command.h"
+#include "pipeline/net_command.h"
 
 #include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <spdlog/spdlog.h>
 
-#include "scene/error.h"
+#include "base/error.h"
+#include "base/threads.h"
 #include "stages/core/dage/net_runner.h"
 
 namespace dage {
@@ -36,6 +37,7 @@ int RunDageNet(const DageNetFlags& f) {
   opt.weights = f.weights;
   opt.hr_tokens = f.hr_tokens;
   opt.device = f.device;
+  opt.threads = WorkerThreads();
   const auto r = net::RunDageNetwork(frames, opt, f.dump, f.images, [](int done, int total) { spdlog::info("net: frame {}/{}", done, total); });
   std::printf("dage net: %zu frames, LR %dx%d, HR %dx%d, metric scale %.6g; wrote %s\n", r.frames.size(), r.lr_width, r.lr_height,
               r.hr_width, r.hr_height, r.metric_scale, f.dump.c_str());

@@ -13,7 +13,5 @@ void WriteFileAtomically(const std::string& path, const std::string& contents);
 std::string ReadFile(const std::string& path);
 // fsync on a directory so a rename inside it is durable.
 void SyncDirectory(const std::string& dir);
-// Hex SHA-256 of a file's bytes (manifest checksums).
-std::string Sha256File(const std::string& path);
 
 }  // namespace dage

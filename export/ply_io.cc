@@ -1,4 +1,4 @@
-#include "scene/ply_io.h"
+#include "export/ply_io.h"
 
 #include <cstring>
 #include <fstream>
@@ -8,8 +8,8 @@
 #include <algorithm>
 #include <sstream>
 
-#include "scene/atomic_file.h"
-#include "scene/error.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
 
 namespace dage {
 namespace {

@@ -1,4 +1,4 @@
-#include "stages/core/dage/safetensors.h"
+#include "export/safetensors.h"
 
 #include <fcntl.h>
 #include <sys/mman.h>
@@ -9,8 +9,8 @@
 #include <cstring>
 #include <nlohmann/json.hpp>
 
-#include "scene/atomic_file.h"
-#include "scene/error.h"
+#include "base/atomic_file.h"
+#include "base/error.h"
 
 namespace dage::net {
 

@@ -1,4 +1,4 @@
-#include "scene/image_io.h"
+#include "export/image_io.h"
 
 #include <exiv2/exiv2.hpp>
 
@@ -8,7 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "scene/error.h"
+#include "base/error.h"
 
 namespace dage {
 namespace fs = std::filesystem;
@@ -21,7 +21,12 @@ static std::string LowerExt(const std::string& path) {
 
 bool HasImageExtension(const std::string& path) {
   const std::string e = LowerExt(path);
-  return e == ".jpg" || e == ".jpeg" || e == ".png" || e == ".tif" || e == ".tiff" || e == ".bmp" || e == ".webp";
+  // Every still-image format OpenCV's imread decodes (imgcodecs), by extension.
+  static const char* kExt[] = {".jpg", ".jpeg", ".jpe", ".png", ".tif", ".tiff", ".bmp", ".dib", ".webp", ".ppm", ".pgm", ".pbm",
+                               ".pnm", ".pam", ".pfm", ".sr", ".ras", ".jp2", ".exr", ".hdr", ".pic", ".avif"};
+  for (const char* k : kExt)
+    if (e == k) return true;
+  return false;
 }
 
 bool HasVideoExtension(const std::string& path) {
@@ -42,6 +47,16 @@ ImageHeader ReadImageHeader(const std::string& path) {
   if (!fs::is_regular_file(path)) Fail(path, "is not a regular file (a folder?)", "name an image file");
   if (fs::file_size(path) == 0) Fail(path, "is an empty (zero-byte) file", "remove it or pass --skip-bad");
   ImageHeader h;
+  if (Exiv2::ImageFactory::getType(path) == Exiv2::ImageType::none) {
+    // A format exiv2 does not parse (PNM, PFM, EXR, HDR, ...): OpenCV decodes it for the size;
+    // such files carry no EXIF.
+    if (!cv::haveImageReader(path)) Fail(path, "is not an image format OpenCV can read", "convert it to PNG or JPEG, remove it or pass --skip-bad");
+    cv::Mat probe = cv::imread(path, cv::IMREAD_UNCHANGED);
+    if (probe.empty()) Fail(path, "is not a readable image", "remove it or pass --skip-bad");
+    h.width = probe.cols;
+    h.height = probe.rows;
+    return h;
+  }
   try {
     auto img = Exiv2::ImageFactory::open(path);
     if (!img.get()) Fail(path, "is not a readable image", "remove it or pass --skip-bad");

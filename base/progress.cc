@@ -1,10 +1,11 @@
-#include "pipeline/progress.h"
+#include "base/progress.h"
 
 #include <unistd.h>
 
 #include <cstdio>
 
-#include "scene/error.h"
+#include "base/error.h"
+#include "base/fault.h"
 
 namespace dage {
 namespace {
@@ -30,7 +31,8 @@ Progress::~Progress() {
 }
 
 void Progress::Tick(int n) {
-  done_ += n;
+  const int done = done_ += n;
+  FaultPoint("frame", done);
   if (!g_enabled) return;
   std::lock_guard<std::mutex> lock(mu_);
   const auto now = std::chrono::steady_clock::now();

@@ -1,0 +1,11 @@
+// The worker-thread count the user asked for (--threads), for every library that keeps its own
+// pool: OpenMP and OpenCV are set where it is given, libtorch where the network runs.
+#pragma once
+
+namespace dage {
+
+// n <= 0: all cores (each library's default).
+void SetWorkerThreads(int n);
+int WorkerThreads();
+
+}  // namespace dage

@@ -1,0 +1,22 @@
+// Options of the core stage: which core runs, what is known of the cameras, and each core's own.
+#pragma once
+#include <string>
+
+#include "base/options_model.h"
+#include "stages/core/classical/options.h"
+#include "stages/core/dage_core_options.h"
+
+namespace dage {
+
+struct CoreOptions {
+  std::string type = "classical";
+  std::string intrinsics;
+  ClassicalOptions classical;
+  DageCoreOptions dage;
+  template <class V> void Visit(V&& v) {
+    DAGE_OPTION(type, "classical|dage", "Core: classical (weights-free) or dage (the network)");
+    DAGE_OPTION(intrinsics, "path", "Known intrinsics kept fixed: fx,fy,cx,cy in pixels at the original resolution, or a file holding them");
+  }
+};
+
+}  // namespace dage

@@ -1,0 +1,62 @@
+#include "stages/core/core_stage.h"
+
+#include "base/error.h"
+#include "base/json_file.h"
+#include "datasets/intrinsics_spec.h"
+#include "export/frames_io.h"
+#include "export/prediction_io.h"
+#include "stages/core/classical/classical_core.h"
+#include "stages/core/dage_core.h"
+
+namespace dage {
+namespace {
+
+class CoreStage : public Stage {
+ public:
+  explicit CoreStage(CoreOptions& o) : o_(o) {}
+  std::string Name() const override { return "core"; }
+  int AlgorithmVersion() const override { return 1; }
+  std::vector<OptionSection> Options() override {
+    return {MakeSection("Core", "core", o_),
+            MakeSection("Features", "core", o_.classical.features),
+            MakeSection("Matching", "core", o_.classical.matching),
+            MakeSection("Mapper", "core", o_.classical.mapper),
+            MakeSection("PatchMatch", "core", o_.classical.mvs),
+            MakeSection("Classical", "core", o_.classical),
+            MakeSection("Dage", "core", o_.dage)};
+  }
+  void Check() const override {
+    if (o_.type == "dage" && (o_.dage.weights.empty() || o_.dage.config.empty()))
+      Fail("--core dage", "needs --weights W.safetensors and --config C.json", "give both, or use --core classical");
+    if (o_.type != "dage" && !o_.dage.weights.empty()) Fail("--weights", "only applies to --core dage", "add --core dage or drop --weights");
+    if (!o_.intrinsics.empty()) ParseIntrinsicsSpec(o_.intrinsics);  // a bad value fails before any work
+  }
+  void Run(const StageContext& ctx) override {
+    const auto frames = LoadFrames(ctx.StageDir("ingest"));
+    Prediction pred;
+    nlohmann::json rep;
+    if (o_.type == "classical") {
+      std::optional<Intrinsics> known;
+      if (!o_.intrinsics.empty()) known = ParseIntrinsicsSpec(o_.intrinsics);
+      ClassicalReport cr;
+      pred = RunClassicalCore(frames, o_.classical, known ? &*known : nullptr, &cr);
+      rep = {{"core", "classical"}, {"registered", cr.registered}, {"unregistered", cr.unregistered}, {"focal_initial", cr.focal_initial},
+             {"focal_final", cr.focal_final}, {"reprojection_rmse_px", cr.reprojection_rmse_px}, {"points", cr.points},
+             {"mean_track_length", cr.mean_track_length}, {"seconds_sparse", cr.seconds_sparse}, {"seconds_dense", cr.seconds_dense}};
+    } else {
+      if (!o_.intrinsics.empty()) Fail("--intrinsics", "is not used by the DAGE core yet", "drop --intrinsics or use --core classical");
+      pred = RunDageCore(frames, o_.dage, &rep);
+    }
+    WritePrediction(ctx.out_dir, pred);
+    WriteJsonFile(ctx.out_dir + "/report.json", rep);
+  }
+
+ private:
+  CoreOptions& o_;
+};
+
+}  // namespace
+
+std::unique_ptr<Stage> MakeCoreStage(CoreOptions& options) { return std::make_unique<CoreStage>(options); }
+
+}  // namespace dage

@@ -1,0 +1,31 @@
+// Options of the ingest stage.
+#pragma once
+#include <string>
+
+#include "base/options_model.h"
+
+namespace dage {
+
+struct IngestOptions {
+  std::string input;
+  int every = 1;
+  int max_frames = 0;
+  bool skip_bad = false;
+  std::string camera = "shared";
+  long long max_pixels = 100'000'000;
+  int min_side = 16;
+  std::string glob;
+  template <class V> void Visit(V&& v) {
+    DAGE_OPTION(input, "path", "Folder of images or a video file");
+    DAGE_OPTION(every, "count", "Keep every N-th video frame (or image)");
+    DAGE_OPTION(max_frames, "count", "Use at most this many frames (0: all)");
+    DAGE_OPTION(skip_bad, "", "Skip unreadable files instead of failing");
+    DAGE_OPTION(camera, "shared|per-frame", "One camera for all frames, or one per frame (mixed resolutions)");
+    DAGE_OPTION(max_pixels, "px", "Refuse larger images before decoding");
+    DAGE_OPTION(min_side, "px", "Refuse images with a shorter side");
+    DAGE_OPTION(glob, "pattern", "Keep only file names matching this pattern (e.g. *.color.jpg)");
+  }
+  bool PerFrameCamera() const { return camera == "per-frame"; }
+};
+
+}  // namespace dage
