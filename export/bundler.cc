@@ -61,9 +61,13 @@ void WriteBundler(const std::string& dir, const ColmapModel& m, const std::map<s
   for (const auto& [id, im] : m.images) {
     const auto it = frame_files.find(im.name);
     if (it == frame_files.end()) continue;
+    const std::string dst = dir + "/images/" + BundlerImageName(im.name);
+    if (fs::path(dst).extension() == fs::path(it->second).extension()) {
+      WriteFileAtomically(dst, ReadFile(it->second));  // already in that format: the same bytes
+      continue;
+    }
     const cv::Mat img = cv::imread(it->second, cv::IMREAD_UNCHANGED);
     if (img.empty()) Fail(it->second, "cannot read the ingested frame", "re-run ingest");
-    const std::string dst = dir + "/images/" + BundlerImageName(im.name);
     WriteAtomically(dst, [&](const std::string& tmp) {
       if (!cv::imwrite(tmp, img, {cv::IMWRITE_JPEG_QUALITY, 95})) Fail(dst, "cannot write image", "check disk space");
     });

@@ -147,8 +147,12 @@ TEST(Ingest, MixedResolutionsNeedPerFrameCamera) {
   EXPECT_NE(e.find("b.png"), std::string::npos) << e;
   EXPECT_NE(e.find("--camera per-frame"), std::string::npos) << e;
   IngestOptions o;
-  o.per_frame_camera = true;
+  o.camera = "per-frame";
   EXPECT_EQ(RunIngest(in.path(), out / "frames", o).frames, 2);
+  // Each frame has its own camera id, which the core and the export read.
+  const auto frames = LoadFrames(out / "frames", false);
+  ASSERT_EQ(frames.size(), 2u);
+  EXPECT_NE(frames[0].camera_id, frames[1].camera_id);
 }
 
 TEST(Ingest, SkipBadKeepsTheGoodFrames) {

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "base/atomic_file.h"
+#include "base/content_hash.h"
 #include "scene/json_utils.h"
 #include "tests/test_util.h"
 

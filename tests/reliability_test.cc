@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "base/atomic_file.h"
+#include "base/content_hash.h"
 #include "scene/json_utils.h"
 #include <cstring>
 #include <fstream>

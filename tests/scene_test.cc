@@ -64,31 +64,31 @@ TEST(ContentHash, KnownVectorAndStreaming) {
   test::TempDir t("hash");
   std::string big(3 << 20, 'x');  // over the 1 MiB read buffer
   big[12345] = 'y';
-  WriteFileAtomically(t.path + "/a.bin", big);
-  EXPECT_EQ(HashFile(t.path + "/a.bin"), HashBytes(big));
+  WriteFileAtomically(t.path() + "/a.bin", big);
+  EXPECT_EQ(HashFile(t.path() + "/a.bin"), HashBytes(big));
   EXPECT_NE(HashBytes("abc"), HashBytes("abd"));
 }
 
 TEST(ContentHash, CacheRereadsOnlyChangedFilesAndFoldersHashByContent) {
   test::TempDir t("hashcache");
-  fs::create_directories(t.path + "/in/sub");
-  WriteFileAtomically(t.path + "/in/a.txt", "one");
-  WriteFileAtomically(t.path + "/in/sub/b.txt", "two");
+  fs::create_directories(t.path() + "/in/sub");
+  WriteFileAtomically(t.path() + "/in/a.txt", "one");
+  WriteFileAtomically(t.path() + "/in/sub/b.txt", "two");
   FileHashCache cache;
-  const std::string d1 = HashPathContents(t.path + "/in", &cache);
+  const std::string d1 = HashPathContents(t.path() + "/in", &cache);
   EXPECT_EQ(cache.Entries().size(), 2u);
-  EXPECT_EQ(HashPathContents(t.path + "/in", &cache), d1);
+  EXPECT_EQ(HashPathContents(t.path() + "/in", &cache), d1);
   // A folder's digest is its contents', wherever it lies.
-  fs::create_directories(t.path + "/copy");
-  fs::copy(t.path + "/in", t.path + "/copy/in", fs::copy_options::recursive);
-  EXPECT_EQ(HashPathContents(t.path + "/copy/in", nullptr), d1);
-  WriteFileAtomically(t.path + "/in/sub/b.txt", "TWO");
-  EXPECT_NE(HashPathContents(t.path + "/in", &cache), d1);
-  EXPECT_EQ(HashPathContents(t.path + "/nothing-here", &cache), "absent");
+  fs::create_directories(t.path() + "/copy");
+  fs::copy(t.path() + "/in", t.path() + "/copy/in", fs::copy_options::recursive);
+  EXPECT_EQ(HashPathContents(t.path() + "/copy/in", nullptr), d1);
+  WriteFileAtomically(t.path() + "/in/sub/b.txt", "TWO");
+  EXPECT_NE(HashPathContents(t.path() + "/in", &cache), d1);
+  EXPECT_EQ(HashPathContents(t.path() + "/nothing-here", &cache), "absent");
   // A stale cache entry (same path, other stamp) is not trusted.
   nlohmann::json e = cache.Entries();
   FileHashCache reloaded(e);
-  EXPECT_EQ(HashPathContents(t.path + "/in", &reloaded), HashPathContents(t.path + "/in", nullptr));
+  EXPECT_EQ(HashPathContents(t.path() + "/in", &reloaded), HashPathContents(t.path() + "/in", nullptr));
 }
 
 TEST(Npy, RoundTripAndTruncation) {

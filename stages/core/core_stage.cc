@@ -28,7 +28,6 @@ class CoreStage : public Stage {
   void Check() const override {
     if (o_.type == "dage" && (o_.dage.weights.empty() || o_.dage.config.empty()))
       Fail("--core dage", "needs --weights W.safetensors and --config C.json", "give both, or use --core classical");
-    if (o_.type != "dage" && !o_.dage.weights.empty()) Fail("--weights", "only applies to --core dage", "add --core dage or drop --weights");
     if (!o_.intrinsics.empty()) ParseIntrinsicsSpec(o_.intrinsics);  // a bad value fails before any work
   }
   void Run(const StageContext& ctx) override {
