@@ -5,7 +5,7 @@ PACKAGES=(
   build-essential cmake ninja-build ccache pkg-config
   libeigen3-dev libceres-dev libopencv-dev libpcl-dev libcgal-dev
   libtorch-dev libopenblas-dev colmap
-  libcli11-dev nlohmann-json3-dev libspdlog-dev libgtest-dev libbenchmark-dev
+  libcli11-dev nlohmann-json3-dev libspdlog-dev libgtest-dev libbenchmark-dev libxxhash-dev libzip-dev
   libtinygltf-dev libexiv2-dev chromium
   clang-14 libclang-rt-14-dev   # libFuzzer + sanitizers for the fuzz targets
 )

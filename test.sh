@@ -1,20 +1,53 @@
 #!/usr/bin/env bash
-# Builds and runs the whole test suite: the GoogleTest programs (ctest in ./build), then, when
-# clang with libFuzzer is present, the fuzz targets for ${DAGE_FUZZ_SECONDS:-30} s each
-# (AddressSanitizer + UndefinedBehaviorSanitizer, ctest in ./build-fuzz).
+# Builds and runs the whole test suite, tier by tier, printing each tier's time:
+#   unit, integration, real-data   GoogleTest programs through ctest (labels of tests/CMakeLists.txt)
+#   fuzz                           libFuzzer targets for ${DAGE_FUZZ_SECONDS:-30} s each
+#                                  (AddressSanitizer + UndefinedBehaviorSanitizer, ./build-fuzz)
+# DAGE_TEST_TIERS chooses tiers (default "unit integration real-data fuzz"); the slow tier
+# (DISABLED_ cases, tens of minutes) runs only when named there.
 set -euo pipefail
 cd "$(dirname "$0")"
 ./build.sh
+tiers=${DAGE_TEST_TIERS:-unit integration real-data fuzz}
 status=0
-ctest --test-dir build --output-on-failure -j 2 || status=$?
-if command -v clang++ >/dev/null && echo 'extern "C" int LLVMFuzzerTestOneInput(const char*, unsigned long){return 0;}' |
-     clang++ -x c++ -fsanitize=fuzzer,address,undefined -o /dev/null - 2>/dev/null; then
-  gen=(); command -v ninja >/dev/null && gen=(-G Ninja)
-  [ -f build-fuzz/CMakeCache.txt ] || CC=clang CXX=clang++ cmake -S . -B build-fuzz "${gen[@]}" -DDAGE_FUZZ=ON \
-    -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDAGE_FUZZ_SECONDS="${DAGE_FUZZ_SECONDS:-30}"
-  cmake --build build-fuzz -j "$(nproc)"
-  ctest --test-dir build-fuzz --output-on-failure -j 2 || status=$?
-else
-  echo "test.sh: clang with libFuzzer not found; fuzz targets NOT run (./setup.sh installs clang-14 and libclang-rt-14-dev)" >&2
-fi
+summary=()
+passed=0
+failed=0
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+# Adds the counts of ctest's closing line ("N% tests passed, F tests failed out of T").
+count() {
+  local line f t
+  line=$(grep -E 'tests passed, [0-9]+ tests? failed out of [0-9]+' "$log" | tail -1 || true)
+  [ -n "$line" ] || return 0
+  f=$(sed -E 's/.* ([0-9]+) tests? failed out of ([0-9]+).*/\1/' <<<"$line")
+  t=$(sed -E 's/.* ([0-9]+) tests? failed out of ([0-9]+).*/\2/' <<<"$line")
+  passed=$((passed + t - f))
+  failed=$((failed + f))
+}
+for tier in $tiers; do
+  start=$(date +%s)
+  result=passed
+  if [ "$tier" = fuzz ]; then
+    if command -v clang++ >/dev/null && echo 'extern "C" int LLVMFuzzerTestOneInput(const char*, unsigned long){return 0;}' |
+         clang++ -x c++ -fsanitize=fuzzer,address,undefined -o /dev/null - 2>/dev/null; then
+      gen=(); command -v ninja >/dev/null && gen=(-G Ninja)
+      [ -f build-fuzz/CMakeCache.txt ] || CC=clang CXX=clang++ cmake -S . -B build-fuzz "${gen[@]}" -DDAGE_FUZZ=ON \
+        -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDAGE_FUZZ_SECONDS="${DAGE_FUZZ_SECONDS:-30}"
+      cmake --build build-fuzz -j "$(nproc)"
+      ctest --test-dir build-fuzz --output-on-failure -j 2 2>&1 | tee "$log" || { status=1; result=FAILED; }
+      count
+    else
+      echo "test.sh: clang with libFuzzer not found; fuzz tier NOT run (./setup.sh installs clang-14 and libclang-rt-14-dev)" >&2
+      result="not run"
+    fi
+  else
+    echo "== tier $tier"
+    ctest --test-dir build --output-on-failure -j 2 -L "^${tier}\$" 2>&1 | tee "$log" || { status=1; result=FAILED; }
+    count
+  fi
+  summary+=("tier $tier: $result in $(( $(date +%s) - start )) s")
+done
+printf '%s\n' "${summary[@]}"
+echo "total: $passed passed, $failed failed"
 exit $status

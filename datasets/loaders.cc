@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <opencv2/calib3d.hpp>
 #include <fstream>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
@@ -17,6 +18,7 @@
 #include "export/image_io.h"
 #include "scene/json_utils.h"
 #include "export/npy_io.h"
+#include "export/npz_io.h"
 #include "export/ply_io.h"
 
 namespace dage {
@@ -284,36 +286,30 @@ GroundTruth LoadDtuMvsnet(const std::string& dir, const SelectOptions& sel) {
 }
 
 namespace {
-// Minimal .npz reader for uncompressed (stored) members: NumPy's np.savez writes ZIP entries
-// with method 0, so the members are .npy bytes inside local file headers.
-std::map<std::string, NpyArray> ReadNpzStored(const std::string& path) {
-  const std::string bytes = ReadFile(path);
-  std::map<std::string, NpyArray> out;
-  size_t pos = 0;
-  while (pos + 30 <= bytes.size() && bytes.compare(pos, 4, "PK\x03\x04") == 0) {
-    auto u16 = [&](size_t o) { return uint16_t((unsigned char)bytes[o] | ((unsigned char)bytes[o + 1] << 8)); };
-    auto u32 = [&](size_t o) { return uint32_t(u16(o) | (uint32_t(u16(o + 2)) << 16)); };
-    const uint16_t method = u16(pos + 8);
-    uint32_t csize = u32(pos + 18);
-    const uint16_t nlen = u16(pos + 26), xlen = u16(pos + 28);
-    if (pos + 30 + nlen > bytes.size()) Fail(path, "truncated npz", "re-save the file");
-    std::string name = bytes.substr(pos + 30, nlen);
-    size_t data = pos + 30 + nlen + xlen;
-    if (csize == 0xffffffffu) Fail(path, "zip64 npz members are not supported", "re-save with np.savez (small arrays)");
-    if (method != 0) Fail(path, "compressed npz (np.savez_compressed) is not supported", "re-save with np.savez");
-    if (data + csize > bytes.size()) Fail(path, "truncated npz", "re-save the file");
-    const std::string tmp = fs::temp_directory_path().string() + "/dage-npz-" + std::to_string(::getpid()) + ".npy";
-    {
-      std::ofstream f(tmp, std::ios::binary);
-      f.write(bytes.data() + data, csize);
+// P = K [R | t] by OpenCV's RQ decomposition (cv::decomposeProjectionMatrix), K normalised to
+// K(2,2) = 1 with a positive diagonal.
+void DecomposeProjection(const Eigen::Matrix4d& P, const std::string& what, Eigen::Matrix3d* K, Eigen::Matrix3d* R, Eigen::Vector3d* t) {
+  cv::Matx34d p;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) p(r, c) = P(r, c);
+  cv::Mat k, rot, c4;
+  cv::decomposeProjectionMatrix(cv::Mat(p), k, rot, c4);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      (*K)(r, c) = k.at<double>(r, c);
+      (*R)(r, c) = rot.at<double>(r, c);
     }
-    if (name.size() > 4 && name.substr(name.size() - 4) == ".npy") name = name.substr(0, name.size() - 4);
-    out[name] = ReadNpy(tmp);
-    fs::remove(tmp);
-    pos = data + csize;
-  }
-  if (out.empty()) Fail(path, "is not an npz archive", "give cameras_sphere.npz from the NeuS/IDR layout");
-  return out;
+  if (std::abs(c4.at<double>(3)) < 1e-300) Fail(what, "projection matrix has its centre at infinity", "check the npz");
+  const Eigen::Vector3d centre(c4.at<double>(0) / c4.at<double>(3), c4.at<double>(1) / c4.at<double>(3), c4.at<double>(2) / c4.at<double>(3));
+  // OpenCV leaves signs to K; make its diagonal positive (R absorbs them, and stays a rotation).
+  for (int i = 0; i < 3; ++i)
+    if ((*K)(i, i) < 0) {
+      K->col(i) *= -1;
+      R->row(i) *= -1;
+    }
+  if (R->determinant() < 0) *R = -*R;
+  *K /= (*K)(2, 2);
+  *t = -(*R) * centre;
 }
 
 Eigen::Matrix4d Mat4FromNpy(const NpyArray& a, const std::string& what) {
@@ -331,7 +327,7 @@ Eigen::Matrix4d Mat4FromNpy(const NpyArray& a, const std::string& what) {
 
 GroundTruth LoadDtuNeus(const std::string& dir, const SelectOptions& sel) {
   const std::string npz = dir + "/cameras_sphere.npz";
-  auto arrays = ReadNpzStored(npz);
+  auto arrays = ReadNpz(npz);
   std::vector<std::string> imgs;
   for (const char* sub : {"image", "images"}) {
     if (!fs::exists(dir + "/" + std::string(sub))) continue;
@@ -351,21 +347,9 @@ GroundTruth LoadDtuNeus(const std::string& dir, const SelectOptions& sel) {
     // The reference frame is the one the scale matrix maps into the unit sphere from: use
     // P * S so poses live in the normalised (sphere) frame, as NeuS evaluates.
     if (sit != arrays.end()) P = P * Mat4FromNpy(sit->second, npz);
-    // Decompose P = K [R | t] (RQ decomposition via OpenCV's convention in Eigen).
-    const Eigen::Matrix3d M = P.topLeftCorner<3, 3>();
-    // RQ of M: M = K R with K upper triangular, positive diagonal.
-    Eigen::Matrix3d flip;
-    flip << 0, 0, 1, 0, 1, 0, 1, 0, 0;
-    Eigen::HouseholderQR<Eigen::Matrix3d> qr((flip * M).transpose());
-    Eigen::Matrix3d Q = qr.householderQ();
-    Eigen::Matrix3d Rr = qr.matrixQR().triangularView<Eigen::Upper>();
-    Eigen::Matrix3d K = flip * Rr.transpose() * flip;
-    Eigen::Matrix3d R = flip * Q.transpose();
-    for (int k = 0; k < 3; ++k)
-      if (K(k, k) < 0) { K.col(k) *= -1; R.row(k) *= -1; }
-    if (R.determinant() < 0) { R = -R; }
-    const Eigen::Vector3d t = K.inverse() * P.topRightCorner<3, 1>() / K(2, 2);
-    K /= K(2, 2);
+    Eigen::Matrix3d K, R;
+    Eigen::Vector3d t;
+    DecomposeProjection(P, npz, &K, &R, &t);
     const std::string img = size_t(i) < imgs.size() ? imgs[i] : "";
     gt.names.push_back(img.empty() ? "frame_" + std::to_string(i) : fs::path(img).filename().string());
     gt.image_paths.push_back(img);

@@ -40,8 +40,9 @@ void WriteNpy(const std::string& path, const NpyArray& a) {
   WriteFileAtomically(path, out);
 }
 
-NpyArray ReadNpy(const std::string& path) {
-  const std::string bytes = ReadFile(path);
+NpyArray ReadNpy(const std::string& path) { return ParseNpy(ReadFile(path), path); }
+
+NpyArray ParseNpy(const std::string& bytes, const std::string& path) {
   if (bytes.size() < 10 || bytes.compare(0, 6, "\x93NUMPY") != 0) Fail(path, "not a .npy file", "re-run the stage that wrote it");
   const int major = (unsigned char)bytes[6];
   size_t hlen, hstart;

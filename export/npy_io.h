@@ -18,6 +18,8 @@ struct NpyArray {
 
 void WriteNpy(const std::string& path, const NpyArray& a);  // atomic
 NpyArray ReadNpy(const std::string& path);                  // validates header and size
+// The same from bytes in memory (an .npz member); errors name `what`.
+NpyArray ParseNpy(const std::string& bytes, const std::string& what);
 
 // cv::Mat <-> npy: an H x W x C Mat becomes shape (H, W, C) (or (H, W) when C == 1).
 void WriteMatNpy(const std::string& path, const cv::Mat& m);

@@ -109,7 +109,10 @@ double ReadBinary(const char* p, const std::string& t) {
 }
 }  // namespace
 
-TriangleMesh ReadPlyMesh(const std::string& path) {
+namespace {
+// Reads vertices (with normals, colours and the per-vertex "confidence" scalar when present)
+// and faces.
+TriangleMesh ReadPly(const std::string& path, std::vector<float>* confidence) {
   const std::string bytes = ReadFile(path);
   const size_t end = bytes.find("end_header");
   if (bytes.compare(0, 3, "ply") != 0 || end == std::string::npos) Fail(path, "not a PLY file", "give a PLY point cloud or mesh");
@@ -154,6 +157,7 @@ TriangleMesh ReadPlyMesh(const std::string& path) {
     for (int i = 0; i < int(e.props.size()); ++i) idx[e.props[i].name] = i;
     const bool has_n = idx.count("nx") && idx.count("ny") && idx.count("nz");
     const bool has_c = idx.count("red") && idx.count("green") && idx.count("blue");
+    const bool has_f = confidence && idx.count("confidence");
     if (is_vertex && !(idx.count("x") && idx.count("y") && idx.count("z"))) Fail(path, "PLY vertices lack x/y/z", "re-export the file");
     // A declared count must fit in the bytes that are left (each row needs at least one byte per
     // property in binary, two characters per value in ASCII): refuse before looping or reserving.
@@ -210,6 +214,7 @@ TriangleMesh ReadPlyMesh(const std::string& path) {
         if (has_n) m.normals.emplace_back(f32(vals[idx["nx"]]), f32(vals[idx["ny"]]), f32(vals[idx["nz"]]));
         auto u8 = [](double v) { return uint8_t(std::isfinite(v) ? std::clamp(v, 0.0, 255.0) : 0.0); };
         if (has_c) m.colors.push_back({u8(vals[idx["red"]]), u8(vals[idx["green"]]), u8(vals[idx["blue"]])});
+        if (has_f) confidence->push_back(f32(vals[idx["confidence"]]));
       } else if (is_face) {
         for (size_t q = 1; q + 1 < face.size(); ++q) m.faces.push_back({face[0], face[q], face[q + 1]});
       }
@@ -220,6 +225,9 @@ TriangleMesh ReadPlyMesh(const std::string& path) {
       if (v < 0 || v >= int(m.vertices.size())) Fail(path, "PLY face index out of range", "re-export the file");
   return m;
 }
+}  // namespace
+
+TriangleMesh ReadPlyMesh(const std::string& path) { return ReadPly(path, nullptr); }
 
 void WriteObj(const std::string& path, const TriangleMesh& m) {
   std::ostringstream o;
@@ -235,8 +243,8 @@ void WriteObj(const std::string& path, const TriangleMesh& m) {
 }
 
 PointCloud ReadPlyCloud(const std::string& path) {
-  TriangleMesh m = ReadPlyMesh(path);
   PointCloud c;
+  TriangleMesh m = ReadPly(path, &c.confidence);
   c.points = std::move(m.vertices);
   c.normals = std::move(m.normals);
   c.colors = std::move(m.colors);

@@ -1,6 +1,6 @@
 #include "fusion/alignment.h"
 
-#include <Eigen/Dense>
+#include <Eigen/Geometry>
 
 namespace dage {
 
@@ -11,25 +11,18 @@ Sim3 Umeyama(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::V
     if (n >= 1) T.t = dst[0] - src[0];
     return T;
   }
-  Eigen::Vector3d ms = Eigen::Vector3d::Zero(), md = Eigen::Vector3d::Zero();
-  for (size_t i = 0; i < n; ++i) { ms += src[i]; md += dst[i]; }
-  ms /= double(n);
-  md /= double(n);
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  double var_s = 0;
+  Eigen::Matrix3Xd a(3, n), b(3, n);
   for (size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d a = src[i] - ms, b = dst[i] - md;
-    cov += b * a.transpose();
-    var_s += a.squaredNorm();
+    a.col(i) = src[i];
+    b.col(i) = dst[i];
   }
-  cov /= double(n);
-  var_s /= double(n);
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d S = Eigen::Matrix3d::Identity();
-  if (svd.matrixU().determinant() * svd.matrixV().determinant() < 0) S(2, 2) = -1;
-  T.R = svd.matrixU() * S * svd.matrixV().transpose();
-  T.s = with_scale && var_s > 0 ? (svd.singularValues().asDiagonal() * S).trace() / var_s : 1.0;
-  T.t = md - T.s * T.R * ms;
+  // Eigen's implementation of Umeyama (1991): homogeneous [sR t; 0 1].
+  const Eigen::Matrix4d M = Eigen::umeyama(a, b, with_scale);
+  const Eigen::Matrix3d sR = M.topLeftCorner<3, 3>();
+  T.s = with_scale ? std::cbrt(sR.determinant()) : 1.0;
+  if (!(T.s > 0) || !std::isfinite(T.s)) return Sim3{};
+  T.R = sR / T.s;
+  T.t = M.topRightCorner<3, 1>();
   return T;
 }
 

@@ -1,4 +1,4 @@
-// Network config reader (JSON in the schema of shared/dage/tiny-config.json).
+// Network config reader (JSON in the "dage-golden-config/1" schema, docs/dage.md).
 #include "fuzz/fuzz_util.h"
 #include "base/error.h"
 #include "stages/core/dage/net_config.h"

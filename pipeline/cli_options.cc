@@ -104,8 +104,15 @@ void CliOptionValues::Apply(const std::vector<OptionSection>& sections) const {
       const std::string key = sec.name + "." + f.name;
       const auto it = values_.find(key);
       if (it == values_.end() || it->second.second->count() == 0) continue;
-      f.SetFromText(it->second.first, "--" + key);
+      f.SetFromText(it->second.first, OptionDisplayName(key));
     }
+}
+
+std::string OptionDisplayName(const std::string& canonical) {
+  std::string name = "--" + canonical;
+  for (const auto& al : OptionAliases())
+    if (al.canonical == canonical) name += " (" + al.alias + ")";
+  return name;
 }
 
 void ApplyConfigFile(const std::string& path, const std::vector<OptionSection>& sections) {

@@ -22,6 +22,9 @@ struct OptionAlias {
 };
 const std::vector<OptionAlias>& OptionAliases();
 
+// "--Core.type (--core)": the option's name with its short alias, for messages.
+std::string OptionDisplayName(const std::string& canonical);
+
 // Rewrites aliases in argv (from index first on) to their canonical --Section.field forms.
 std::vector<std::string> RewriteAliases(const std::vector<std::string>& args, size_t first);
 

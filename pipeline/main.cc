@@ -85,7 +85,8 @@ int main(int argc, char** argv) {
   std::map<std::string, PipelineFlags> flags_of;  // per subcommand (each binds its own values)
 
   auto* rec = app.add_subcommand("reconstruct", "Run the whole pipeline on a folder of images or a video");
-  rec->add_option("INPUT", opts.ingest.input, "Folder of images or a video file")->required();
+  std::string input_arg;  // set after the config file, which must not override it
+  rec->add_option("INPUT", input_arg, "Folder of images or a video file")->required();
   rec->add_option("-o,--output", run.workspace, "Workspace folder")->required();
   AddPipelineFlags(rec, flags_of["reconstruct"], run, sections);
 
@@ -114,7 +115,7 @@ int main(int argc, char** argv) {
   for (const std::string& s : StageNames()) {
     auto* c = app.add_subcommand(s, "Run the " + s + " stage on a workspace");
     if (s == "ingest") {
-      c->add_option("INPUT", opts.ingest.input, "Folder of images or a video")->required();
+      c->add_option("INPUT", input_arg, "Folder of images or a video")->required();
       c->add_option("-o,--output", stage_ws, "Workspace folder")->required();
     } else {
       c->add_option("WS", stage_ws, "Workspace folder")->required();
@@ -160,6 +161,7 @@ int main(int argc, char** argv) {
     }
     if (*rec) {
       ApplyPipelineFlags(flags_of["reconstruct"], sections);
+      opts.ingest.input = input_arg;
       const auto out = RunPipeline(opts, run);
       PrintOutcomes(out);
       if (!run.dry_run) std::printf("%s", SummariseWorkspace(run.workspace).c_str());
@@ -178,12 +180,9 @@ int main(int argc, char** argv) {
     if (*net) return RunDageNet(net_flags);
     for (auto& [s, c] : stage_cmds) {
       if (!*c) continue;
-      if (s != "ingest") {
-        const std::string input = opts.ingest.input;
-        LoadRecordedOptions(stage_ws, opts);
-        if (!input.empty()) opts.ingest.input = input;
-      }
+      if (s != "ingest") LoadRecordedOptions(stage_ws, opts);
       ApplyPipelineFlags(flags_of[s], sections);
+      if (!input_arg.empty()) opts.ingest.input = input_arg;
       run.workspace = stage_ws;
       run.from_stage = s;
       run.until_stage = s;

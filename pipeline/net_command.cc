@@ -12,7 +12,7 @@
 namespace dage {
 
 void AddDageNetOptions(CLI::App* c, DageNetFlags& f) {
-  c->add_option("--config", f.config, "Configuration JSON (schema of shared/dage/tiny-config.json)")->required();
+  c->add_option("--config", f.config, "Network configuration JSON (schema: docs/dage.md)")->required();
   c->add_option("--section", f.section, "Configuration section (tiny | full)");
   c->add_option("--weights", f.weights, "Weights (.safetensors, official key names)")->required();
   c->add_option("--hr-tokens", f.hr_tokens, "High-resolution token budget (default 3600)");

@@ -11,6 +11,7 @@
 #include "base/error.h"
 #include "base/fault.h"
 #include "base/progress.h"
+#include "pipeline/cli_options.h"
 #include "pipeline/stage_registry.h"
 #include "pipeline/workspace.h"
 
@@ -110,8 +111,9 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
   StageList stages = MakeStages(opt);
   for (const auto& s : stages)
     for (const auto& sec : s->Options())
-      for (const auto& f : sec.fields) CheckChoice(f, "--" + sec.name + "." + f.name);
+      for (const auto& f : sec.fields) CheckChoice(f, OptionDisplayName(sec.name + "." + f.name));
   for (const auto& s : stages) s->Check();
+  CheckAcrossStages(opt);
   const int from = run.from_stage.empty() ? int(stages.size()) : StageIndex(stages, run.from_stage);
   const int until = StageIndex(stages, run.until_stage);
   Workspace ws(run.workspace);

@@ -1,5 +1,7 @@
 #include "pipeline/stage_registry.h"
 
+#include "base/error.h"
+
 #include "stages/core/core_stage.h"
 #include "stages/eval/eval_stage.h"
 #include "stages/export/export_stage.h"
@@ -27,6 +29,11 @@ std::vector<std::string> StageNames() {
   std::vector<std::string> names;
   for (const auto& s : MakeStages(o)) names.push_back(s->Name());
   return names;
+}
+
+void CheckAcrossStages(const PipelineOptions& o) {
+  if (!o.core.intrinsics.empty() && o.ingest.PerFrameCamera())
+    Fail("--intrinsics", "gives one fixed camera, which conflicts with --camera per-frame", "drop one of them");
 }
 
 std::vector<OptionSection> AllOptionSections(PipelineOptions& o) {

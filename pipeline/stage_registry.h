@@ -12,6 +12,9 @@ namespace dage {
 // The stages, each bound to its options inside o (o must outlive them).
 StageList MakeStages(PipelineOptions& o);
 std::vector<std::string> StageNames();
+// Checks options of different stages that contradict each other (one stage's Check() sees only
+// its own); throws dage::Error naming both options.
+void CheckAcrossStages(const PipelineOptions& o);
 // Every option section of every stage, in stage order: the CLI, the config file and
 // `dage options` are made from this list.
 std::vector<OptionSection> AllOptionSections(PipelineOptions& o);

@@ -20,10 +20,18 @@ Intrinsics IntrinsicsFromJson(const nlohmann::json& j) {
   in.width = j.at("width");
   in.height = j.at("height");
   in.fx = j.at("fx"); in.fy = j.at("fy"); in.cx = j.at("cx"); in.cy = j.at("cy");
-  std::string d = j.value("distortion", "none");
-  in.distortion = d == "simple_radial" ? DistortionModel::kSimpleRadial : d == "radial" ? DistortionModel::kRadial
-                  : d == "opencv" ? DistortionModel::kOpenCV : DistortionModel::kNone;
+  const std::string d = j.value("distortion", "none");
+  // An unknown name is an error, not a silent "none": the pixels would be mapped wrongly.
+  if (d == "none") in.distortion = DistortionModel::kNone;
+  else if (d == "simple_radial") in.distortion = DistortionModel::kSimpleRadial;
+  else if (d == "radial") in.distortion = DistortionModel::kRadial;
+  else if (d == "opencv") in.distortion = DistortionModel::kOpenCV;
+  else throw nlohmann::json::type_error::create(302, "unknown distortion model '" + d + "' (use none, simple_radial, radial or opencv)", &j);
   if (j.contains("distortion_params")) in.distortion_params = j["distortion_params"].get<std::vector<double>>();
+  const size_t need[] = {0, 1, 2, 4};
+  if (in.distortion_params.size() != need[int(in.distortion)])
+    throw nlohmann::json::type_error::create(302, "distortion model '" + d + "' takes " + std::to_string(need[int(in.distortion)]) +
+                                                      " parameters, got " + std::to_string(in.distortion_params.size()), &j);
   return in;
 }
 

@@ -197,14 +197,14 @@ TEST(ClassicalReal, SevenScenesDenseDepthAgainstSensorDepth) {
   const auto dm = SevenScenesDenseDepth(8, 63);
   RecordProperty("abs_rel", std::to_string(dm.abs_rel));
   RecordProperty("coverage", std::to_string(dm.coverage));
-  // Measured 0.067 / 55 % on these 8 frames. The bound (AbsRel <= 0.08 with >= 60 %
+  // Measured 0.067 / 55 % on these 8 frames. The target bound (AbsRel <= 0.08 with >= 60 %
   // coverage) is for all 50 frames of every 4th, where each frame has closer sources (0.073 / 66 %,
   // the test below); 8 sparser frames see less, so the coverage bound here is 50 %.
   EXPECT_LE(dm.abs_rel, 0.08);
   EXPECT_GE(dm.coverage, 0.50);
 }
 
-// The figure on all 50 frames; ~17 min on 2 cores, so not part of the default suite:
+// The target figure on all 50 frames (the slow tier: ctest -L slow); ~17 min on 2 cores, so not part of the default suite:
 //   ./build/tests/classical_test --gtest_also_run_disabled_tests --gtest_filter='*FiftyFramesDense*'
 TEST(ClassicalReal, DISABLED_SevenScenesFiftyFramesDense) {
   DAGE_REQUIRE_SHARED("datasets/7scenes-seq");

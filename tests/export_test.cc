@@ -10,6 +10,7 @@
 
 #include <tiny_gltf.h>
 
+#include "export/bundler.h"
 #include "export/colmap_model.h"
 #include "fusion/alignment.h"
 #include "base/atomic_file.h"
@@ -291,4 +292,40 @@ TEST(OtherFormats, BundlerGlbAndPlyFromAPrediction) {
   // PLY for MeshLab: the cloud and the sparse points.
   EXPECT_EQ(ReadPlyCloud(t / "out/model.ply").size(), 1000u);
   EXPECT_EQ(ReadPlyCloud(t / "out/sparse.ply").size(), m.points.size());
+}
+
+// Bundler's images/ hold the bytes their names promise: a .jpg name is a JPEG, a name without an
+// image extension gets .png.
+TEST(OtherFormats, BundlerImagesAreInTheFormatTheirNamesSay) {
+  test::TempDir t("bundler-names");
+  cv::Mat img(24, 32, CV_8UC3, cv::Scalar(10, 200, 30));
+  cv::imwrite(t / "00000.png", img);
+  cv::imwrite(t / "00001.png", img);
+  ColmapModel m;
+  ColmapCamera cam;
+  cam.id = 1;
+  cam.model = "PINHOLE";
+  cam.width = 32;
+  cam.height = 24;
+  cam.params = {30, 30, 16, 12};
+  m.cameras[1] = cam;
+  for (uint32_t id : {1u, 2u}) {
+    ColmapImage im;
+    im.id = id;
+    im.camera_id = 1;
+    im.name = id == 1 ? "IMG_0001.JPG" : "clip_000012";
+    m.images[id] = im;
+  }
+  WriteBundler(t / "b", m, {{"IMG_0001.JPG", t / "00000.png"}, {"clip_000012", t / "00001.png"}});
+  const std::string jpg = ReadFile(t / "b/images/IMG_0001.JPG");
+  ASSERT_GE(jpg.size(), 3u);
+  EXPECT_EQ(jpg.substr(0, 3), "\xff\xd8\xff");
+  const std::string png = ReadFile(t / "b/images/clip_000012.png");
+  EXPECT_EQ(png.substr(1, 3), "PNG");
+  std::ifstream list(t / "b/list.txt");
+  std::string l1, l2;
+  std::getline(list, l1);
+  std::getline(list, l2);
+  EXPECT_EQ(l1, "images/IMG_0001.JPG");
+  EXPECT_EQ(l2, "images/clip_000012.png");
 }

@@ -148,7 +148,7 @@ TEST(Refine, NoiseFreePredictionsBarelyMove) {
   for (size_t i = 0; i < p.frames.size(); ++i) worst = std::max(worst, (p.frames[i].pose.t - sc.poses[i].t).norm());
   std::vector<Pose> est;
   for (const auto& f : p.frames) est.push_back(f.pose);
-  // The bound: 1e-4 of the extent. Measured 0.84 mm = 8.1e-5 at 640x480 (2.2 mm before
+  // The bound: 1e-4 of the extent. Measured 0.84 mm = 8.1e-5 at 640x480 (2.2 mm before
   // OpenCV's +0.25 px SIFT keypoint offset was removed); what is left is keypoint noise.
   EXPECT_LT(worst, 1e-4 * sc.Extent()) << worst << " sim3-aligned ATE " << EvaluateTrajectory(est, sc.poses, true).ate_rmse;
 }

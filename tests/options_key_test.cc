@@ -216,8 +216,8 @@ TEST(OptionsModel, ConfigFileRoundTripsEveryField) {
   PipelineOptions a;
   const auto sa = AllOptionSections(a);
   for (const auto& sec : sa)
-    for (const auto& f : sec.fields) Perturb(f, Finished(), /*make_files=*/false);
-  const std::string path = Finished().root + "/run.json";
+    for (const auto& f : sec.fields) Perturb(f, Fixture{}, /*make_files=*/false);
+  const std::string path = std::string(DAGE_TEST_TMP_DIR) + "/options-run.json";
   WriteFileAtomically(path, OptionsToJson(sa).dump(1));
   PipelineOptions b;
   const auto sb = AllOptionSections(b);

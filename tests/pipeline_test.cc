@@ -74,23 +74,18 @@ TEST(Workspace, KillMidStageLeavesNoCompleteLookingOutputAndResumes) {
   const std::string ws = t / "ws";
   std::string out;
   ASSERT_EQ(test::RunDage("reconstruct " + Images() + " -o " + ws + " --until ingest", &out), 0) << out;
-  // Start the core (dense, several seconds) and SIGKILL it part-way.
+  // Start the core and kill it after its third frame of work (fault injection, no timing).
   const pid_t pid = fork();
   if (pid == 0) {
+    setenv("DAGE_FAULT", "core:frame=3", 1);
     execl(test::DageBinary().c_str(), "dage", "reconstruct", Images().c_str(), "-o", ws.c_str(), "--until", "core", (char*)nullptr);
     _exit(127);
   }
-  bool started = false;
-  for (int i = 0; i < 600 && !started; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    started = fs::exists(ws + "/core.partial");
-  }
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-  kill(pid, SIGKILL);
   int status = 0;
   waitpid(pid, &status, 0);
+  const bool started = fs::exists(ws + "/core.partial");
   ASSERT_TRUE(started) << "the core stage never started";
-  ASSERT_TRUE(WIFSIGNALED(status)) << "the core finished before the kill; make the scene larger";
+  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "the fault point was not reached";
   EXPECT_FALSE(fs::exists(ws + "/core/prediction.json"));
   EXPECT_NE(Manifest(ws)["stages"].value("core", nlohmann::json::object()).value("status", ""), "done");
   const std::string ingest_finished = Finished(ws, "ingest");
@@ -171,4 +166,88 @@ TEST(Workspace, DamagedManifestIsRefusedWithTheFileNamed) {
   std::string out;
   EXPECT_EQ(test::RunDage("reconstruct " + Images() + " -o " + (t / "ws") + " --until ingest", &out), 0) << out;
   EXPECT_NE(out.find("ingest  ran"), std::string::npos) << out;
+}
+
+// The options model on the command line: a run from a config file equals the same run from
+// flags, checksum for checksum; every option is listed; global flags go anywhere.
+TEST(Cli, ConfigFileRunEqualsFlagsRun) {
+  test::TempDir t("cfg");
+  std::string out;
+  const std::string common = "reconstruct " + Images() + " --until export --mesh none --format colmap-txt";
+  ASSERT_EQ(test::RunDage(common + " -o " + (t / "flags") + " --sparse-only --voxel 0.01 --Fuse.outlier_std 3 --max-features 4000", &out), 0)
+      << out;
+  ASSERT_EQ(test::RunDage("options --json", &out), 0);
+  nlohmann::json cfg = nlohmann::json::parse(out);
+  cfg["Classical"]["dense"] = false;
+  cfg["Fuse"]["voxel_size_rel"] = 0.01;
+  cfg["Fuse"]["outlier_std"] = 3.0;
+  cfg["Features"]["max_features"] = 4000;
+  WriteFileAtomically(t / "run.json", cfg.dump(1));
+  ASSERT_EQ(test::RunDage(common + " -o " + (t / "file") + " --config-file " + (t / "run.json"), &out), 0) << out;
+  const auto a = Manifest(t / "flags"), b = Manifest(t / "file");
+  size_t compared = 0;
+  for (const std::string stage : {"ingest", "core", "fuse", "export"}) {
+    EXPECT_EQ(a["stages"][stage]["params"], b["stages"][stage]["params"]) << stage;
+    for (const auto& [rel, sum] : a["stages"][stage]["outputs"].items()) {
+      if (rel.find("report.json") != std::string::npos) continue;  // holds timings
+      EXPECT_EQ(b["stages"][stage]["outputs"].value(rel, ""), sum.get<std::string>()) << rel;
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 10u);
+  // A flag given with the config file overrides it.
+  ASSERT_EQ(test::RunDage(common + " -o " + (t / "file") + " --config-file " + (t / "run.json") + " --voxel 0.02 --dry-run", &out), 0) << out;
+  EXPECT_NE(out.find("core    up-to-date"), std::string::npos) << out;
+  EXPECT_NE(out.find("fuse    would-run"), std::string::npos) << out;
+}
+
+TEST(Cli, OptionsListsEveryOption) {
+  std::string out;
+  ASSERT_EQ(test::RunDage("options", &out), 0);
+  size_t listed = 0;
+  for (size_t p = out.find("\n  --"); p != std::string::npos; p = out.find("\n  --", p + 1)) ++listed;
+  std::string json;
+  ASSERT_EQ(test::RunDage("options --json", &json), 0);
+  size_t fields = 0;
+  const nlohmann::json parsed = nlohmann::json::parse(json);
+  for (auto it = parsed.begin(); it != parsed.end(); ++it) fields += it.value().size();
+  EXPECT_EQ(listed + (out.rfind("  --", 0) == 0 ? 1 : 0), fields);
+  EXPECT_GT(fields, 100u);
+  for (const char* name : {"--PatchMatch.geom_max_reproj_px", "--Mapper.pnp_error_px", "--Mapper.ba_max_iterations", "--PatchMatch.sigma_color",
+                           "--Fuse.icp_max_translation_rel", "--Ingest.min_side", "--Dage.weights", "--Eval.gt", "(alias --mvs-scale)"})
+    EXPECT_NE(out.find(name), std::string::npos) << name;
+}
+
+TEST(Cli, GlobalFlagsBeforeOrAfterTheSubcommand) {
+  test::TempDir t("flags");
+  std::string out;
+  ASSERT_EQ(test::RunDage("reconstruct " + Images() + " -o " + (t / "a") + " --until ingest -v", &out), 0) << out;
+  EXPECT_NE(out.find("stage ingest: running"), std::string::npos) << "-v after the subcommand: " << out;
+  ASSERT_EQ(test::RunDage("-vv reconstruct " + Images() + " -o " + (t / "b") + " --until ingest --threads 1", &out), 0) << out;
+  EXPECT_NE(out.find("stage ingest: running"), std::string::npos) << "-vv before the subcommand: " << out;
+  ASSERT_EQ(test::RunDage("reconstruct " + Images() + " -o " + (t / "c") + " --until ingest", &out), 0) << out;
+  EXPECT_EQ(out.find("stage ingest: running"), std::string::npos) << "quiet by default: " << out;
+}
+
+TEST(Cli, BadOptionValuesNameTheOption) {
+  test::TempDir t("badopt");
+  std::string out;
+  EXPECT_EQ(test::RunDage("reconstruct " + Images() + " -o " + (t / "a") + " --intrinsics " + t.path(), &out), 2) << out;
+  EXPECT_NE(out.find("is a folder"), std::string::npos) << out;
+  EXPECT_EQ(test::RunDage("reconstruct " + Images() + " -o " + (t / "a") + " --PatchMatch.scale abc", &out), 2) << out;
+  EXPECT_NE(out.find("--PatchMatch.scale"), std::string::npos) << out;
+  EXPECT_EQ(test::RunDage("reconstruct " + Images() + " -o " + (t / "a") + " --mesh cubes", &out), 2) << out;
+  EXPECT_NE(out.find("Mesh.method"), std::string::npos) << out;
+  WriteFileAtomically(t / "bad.json", R"({"Fuse": {"voxel": 1}})");
+  EXPECT_EQ(test::RunDage("reconstruct " + Images() + " -o " + (t / "a") + " --config-file " + (t / "bad.json"), &out), 2) << out;
+  EXPECT_NE(out.find("Fuse.voxel"), std::string::npos) << out;
+}
+
+TEST(Cli, IngestNamesTheFilesItDoesNotRead) {
+  test::TempDir t("ignored");
+  fs::copy(Images(), t / "in");
+  WriteFileAtomically(t / "in/notes.txt", "not an image");
+  std::string out;
+  ASSERT_EQ(test::RunDage("reconstruct " + (t / "in") + " -o " + (t / "ws") + " --until ingest", &out), 0) << out;
+  EXPECT_NE(out.find("ignored 1 file(s) that are not images: notes.txt"), std::string::npos) << out;
 }

@@ -46,9 +46,11 @@ std::string Join(const std::vector<std::string>& a) {
   return s;
 }
 
-pid_t Spawn(const std::vector<std::string>& args) {
+pid_t Spawn(const std::vector<std::string>& args, const std::string& fault = "") {
   const pid_t pid = fork();
   if (pid == 0) {
+    if (fault.empty()) unsetenv("DAGE_FAULT");
+    else setenv("DAGE_FAULT", fault.c_str(), 1);
     std::vector<char*> argv{const_cast<char*>("dage")};
     for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
     argv.push_back(nullptr);
@@ -224,6 +226,47 @@ TEST(Reliability, RandomKillsInEveryStageThenResumeGiveIdenticalOutputs) {
   std::printf("[ reliability ] %d SIGKILLs in %d attempts over %d workspaces, per stage: %s\n", kills, attempt, workspaces, stages.c_str());
   EXPECT_GE(kills, 12);
   EXPECT_EQ(killed_in.size(), kStages.size()) << "kills did not land in every stage: " << stages;
+}
+
+// Kills at named points (DAGE_FAULT=STAGE:POINT): as a stage starts, after its n-th frame, and
+// with every output written but not yet swapped into place. Each kill is followed by a plain
+// re-run: the outputs equal an uninterrupted run's and no finished stage is redone.
+TEST(Reliability, FaultInjectionAtNamedPointsThenResumeGivesIdenticalOutputs) {
+  test::TempDir t("fault");
+  const std::string ref_ws = t / "ref";
+  {
+    std::string out;
+    ASSERT_EQ(test::RunDage(Join(Args(ref_ws)), &out), 0) << out;
+  }
+  const auto reference = OutputChecksums(ref_ws);
+  std::vector<std::string> faults;
+  for (const auto& s : kStages) {
+    faults.push_back(s + ":start");
+    faults.push_back(s + ":end");
+  }
+  faults.push_back("core:frame=3");
+  faults.push_back("fuse:frame=2");
+  int n = 0;
+  for (const auto& fault : faults) {
+    const std::string ws = t / ("ws" + std::to_string(n++));
+    // Stages before the faulty one finish; the run dies inside it.
+    const pid_t pid = Spawn(Args(ws), fault);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << fault << ": the run was not killed at its fault point";
+    const std::string stage = fault.substr(0, fault.find(':'));
+    const auto before = FinishedStages(ws);
+    EXPECT_FALSE(before.count(stage)) << fault << ": the killed stage is recorded as finished";
+    for (const auto& s : kStages) {
+      if (s == stage) break;
+      EXPECT_TRUE(before.count(s)) << fault << ": earlier stage " << s << " did not finish";
+    }
+    std::string out;
+    ASSERT_EQ(test::RunDage(Join(Args(ws)), &out), 0) << fault << ": resume failed: " << out;
+    const auto after = FinishedStages(ws);
+    for (const auto& [s, stamp] : before) EXPECT_EQ(after.at(s), stamp) << fault << ": " << s << " was redone";
+    EXPECT_EQ(OutputChecksums(ws), reference) << fault << ": resumed outputs differ from the uninterrupted run";
+  }
 }
 
 }  // namespace

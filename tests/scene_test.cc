@@ -13,6 +13,13 @@
 #include "scene/pose.h"
 #include "export/prediction_io.h"
 #include "base/content_hash.h"
+#include "export/npz_io.h"
+#include "scene/json_utils.h"
+#include "scene/voxel_cell.h"
+
+#include <zip.h>
+#include <cstring>
+#include <unordered_set>
 #include "tests/test_util.h"
 
 using namespace dage;
@@ -192,4 +199,64 @@ TEST(Ply, ImplausibleCountsAndValuesAreRefused) {
   expect_error("ply\nformat ascii 1.0\nelement junk 5000000000\nend_header\n", "no properties");
   expect_error("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n"
                "property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1e30\n", "invalid vertex index");
+}
+
+TEST(Npz, ReadsStoredAndCompressedMembersInMemory) {
+  test::TempDir t("npz");
+  cv::Mat m(3, 4, CV_64F);
+  cv::randu(m, -1, 1);
+  WriteMatNpy(t / "a.npy", m);
+  const std::string npy = ReadFile(t / "a.npy");
+  for (const bool compressed : {false, true}) {
+    const std::string path = t / (compressed ? "c.npz" : "s.npz");
+    int err = 0;
+    zip_t* z = zip_open(path.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &err);
+    ASSERT_TRUE(z);
+    zip_source_t* src = zip_source_buffer(z, npy.data(), npy.size(), 0);
+    const zip_int64_t idx = zip_file_add(z, "world_mat_0.npy", src, ZIP_FL_OVERWRITE);
+    ASSERT_GE(idx, 0);
+    zip_set_file_compression(z, zip_uint64_t(idx), compressed ? ZIP_CM_DEFLATE : ZIP_CM_STORE, 0);
+    ASSERT_EQ(zip_close(z), 0);
+    const auto arrays = ReadNpz(path);
+    ASSERT_EQ(arrays.count("world_mat_0"), 1u) << path;
+    const NpyArray& a = arrays.at("world_mat_0");
+    EXPECT_EQ(a.shape, (std::vector<int64_t>{3, 4}));
+    EXPECT_EQ(std::memcmp(a.data.data(), m.data, 12 * sizeof(double)), 0);
+  }
+  WriteFileAtomically(t / "bad.npz", "PK\x03\x04 truncated");
+  EXPECT_THROW(ReadNpz(t / "bad.npz"), Error);
+}
+
+TEST(Ply, ConfidenceSurvivesARoundTrip) {
+  test::TempDir t("plyconf");
+  PointCloud c;
+  for (int i = 0; i < 5; ++i) {
+    c.points.emplace_back(float(i), 0.f, 1.f);
+    c.confidence.push_back(0.25f * float(i));
+  }
+  WritePly(t / "c.ply", c);
+  const PointCloud r = ReadPlyCloud(t / "c.ply");
+  ASSERT_EQ(r.confidence.size(), 5u);
+  for (int i = 0; i < 5; ++i) EXPECT_FLOAT_EQ(r.confidence[i], 0.25f * float(i));
+}
+
+TEST(Intrinsics, UnknownDistortionNameIsAnError) {
+  nlohmann::json j = ToJson(Intrinsics::FromFocal(64, 48, 50));
+  j["distortion"] = "fisheye";
+  EXPECT_THROW(IntrinsicsFromJson(j), nlohmann::json::exception);
+  j["distortion"] = "simple_radial";
+  j["distortion_params"] = {0.1};
+  EXPECT_EQ(IntrinsicsFromJson(j).distortion, DistortionModel::kSimpleRadial);
+  j["distortion_params"] = {0.1, 0.2};
+  EXPECT_THROW(IntrinsicsFromJson(j), nlohmann::json::exception);
+}
+
+TEST(VoxelCell, DistantCellsNeverShareAKey) {
+  // 2^21 voxels apart: a packed 21-bit-per-axis key wraps here.
+  const double v = 0.001;
+  const VoxelCell a = VoxelCell::Of(0.0005, 0, 0, 1 / v), b = VoxelCell::Of(0.0005 + v * double(1 << 21), 0, 0, 1 / v);
+  EXPECT_FALSE(a == b);
+  std::unordered_set<VoxelCell, VoxelCellHash> cells{a, b};
+  EXPECT_EQ(cells.size(), 2u);
+  EXPECT_TRUE(VoxelCell::Of(-0.0001, 0, 0, 1 / v) == (VoxelCell{-1, 0, 0}));
 }

@@ -14,7 +14,7 @@ namespace dage {
 Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& opt, nlohmann::json* report) {
   if (opt.weights.empty())
     Fail("--weights", "the DAGE core needs the official checkpoint", "pass --weights model.safetensors (tools/convert_checkpoint.py converts the .pt), or use --core classical");
-  if (opt.config.empty()) Fail("--config", "the DAGE core needs the network config", "pass --config (shared/dage/tiny-config.json holds the full and tiny sections)");
+  if (opt.config.empty()) Fail("--config", "the DAGE core needs the network config", "pass --config with the network configuration JSON (its schema: docs/dage.md)");
   if (frames.empty()) Fail("input", "no frames", "give at least one image");
   std::vector<cv::Mat> images;
   std::vector<std::string> names;

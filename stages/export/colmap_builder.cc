@@ -5,6 +5,7 @@
 
 #include "base/error.h"
 #include "stages/export/run_export.h"
+#include "scene/pointmap_lookup.h"
 #include "scene/voxel_cell.h"
 
 namespace dage {
@@ -127,15 +128,9 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
           for (int j = 0; j < n; ++j) {
             const auto& g = pred.frames[j];
             if (j == i || !image_id[j] || g.points.empty()) continue;
-            const Eigen::Vector3d xj = g.pose.WorldToCamera(Xw);
-            if (xj.z() <= 0) continue;
-            const Eigen::Vector2d uv = g.intrinsics.Project(xj);
-            const int u = int(std::lround(uv.x())), v = int(std::lround(uv.y()));
-            if (u < 0 || v < 0 || u >= g.points.cols || v >= g.points.rows) continue;
-            const cv::Vec3f q = g.points.at<cv::Vec3f>(v, u);
-            if (!Valid(q) || !(g.confidence.at<float>(v, u) > 0)) continue;
-            if (std::abs(q[2] - xj.z()) > opt.track_rel_depth * xj.z()) continue;  // occluded or inconsistent
-            const Eigen::Vector2d full_uv = full[j].Project(xj) + Eigen::Vector2d(0.5, 0.5);
+            PointmapSample sj;
+            if (!SamplePointmap(g, Xw, &sj) || !PointmapAgrees(sj, opt.track_rel_depth, true)) continue;  // occluded or inconsistent
+            const Eigen::Vector2d full_uv = full[j].Project(sj.camera_point) + Eigen::Vector2d(0.5, 0.5);
             obs.push_back({j, full_uv});
           }
           if (obs.size() < 2 && !opt.keep_single_view) continue;

@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "fusion/cloud_ops.h"
+#include "scene/pointmap_lookup.h"
 #include "base/progress.h"
 #include "base/error.h"
 
@@ -133,15 +134,8 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
         if (opt.min_consistent_views > 0) {
           int agree = 0;
           for (int j : nbs) {
-            const auto& g = pred.frames[j];
-            const Eigen::Vector3d xj = g.pose.R.transpose() * (Xw / s - g.pose.t);
-            if (xj.z() <= 0) continue;
-            const Eigen::Vector2d uv = g.intrinsics.Project(xj);
-            const int u = int(std::lround(uv.x())), v = int(std::lround(uv.y()));
-            if (u < 0 || v < 0 || u >= g.points.cols || v >= g.points.rows) continue;
-            const cv::Vec3f q = g.points.at<cv::Vec3f>(v, u);
-            if (!ValidPoint(q) || !(g.confidence.at<float>(v, u) > 0)) continue;
-            if (std::abs(q[2] - xj.z()) <= opt.consistency_rel_depth * xj.z()) ++agree;
+            PointmapSample sj;
+            if (SamplePointmap(pred.frames[j], Xw / s, &sj) && PointmapAgrees(sj, opt.consistency_rel_depth, true)) ++agree;
             if (agree >= opt.min_consistent_views) break;
           }
           if (agree < opt.min_consistent_views) continue;

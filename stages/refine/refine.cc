@@ -1,5 +1,7 @@
 #include "stages/refine/refine.h"
 
+#include "scene/pointmap_lookup.h"
+
 #include <omp.h>
 #include <spdlog/spdlog.h>
 
@@ -28,14 +30,8 @@ double Overlap(const FramePrediction& a, const FramePrediction& b, double rel) {
       const cv::Vec3f p = a.points.at<cv::Vec3f>(y, x);
       if (!ValidPoint(p) || !(a.confidence.at<float>(y, x) > 0)) continue;
       ++tried;
-      const Eigen::Vector3d X = a.pose.CameraToWorld(Eigen::Vector3d(p[0], p[1], p[2]));
-      const Eigen::Vector3d xb = b.pose.WorldToCamera(X);
-      if (xb.z() <= 0) continue;
-      const Eigen::Vector2d uv = b.intrinsics.Project(xb);
-      const int u = int(std::lround(uv.x())), v = int(std::lround(uv.y()));
-      if (u < 0 || v < 0 || u >= b.points.cols || v >= b.points.rows) continue;
-      const cv::Vec3f q = b.points.at<cv::Vec3f>(v, u);
-      if (ValidPoint(q) && std::abs(q[2] - xb.z()) < rel * xb.z()) ++hit;
+      PointmapSample sb;
+      if (SamplePointmap(b, a.pose.CameraToWorld(Eigen::Vector3d(p[0], p[1], p[2])), &sb) && PointmapAgrees(sb, rel, false)) ++hit;
     }
   return tried ? double(hit) / tried : 0;
 }

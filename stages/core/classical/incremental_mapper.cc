@@ -299,34 +299,36 @@ bool RegisterFromPair(SfmReconstruction& r, int i, const std::vector<VerifiedPai
 
 }  // namespace
 
-SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
-                                       const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
-                                       const MapperOptions& opt, const std::vector<std::string>& names, MapperReport* report) {
-  SfmReconstruction r;
-  r.cameras = cameras;
-  const int n = int(feats.size());
-  r.images.resize(n);
-  r.keypoints.resize(n);
-  for (int i = 0; i < n; ++i) {
-    r.images[i].camera = camera_of_image[i];
-    r.keypoints[i] = feats[i].keypoints;
+IncrementalMapper::IncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
+                                     const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
+                                     const MapperOptions& opt, const std::vector<std::string>& names)
+    : pairs_(pairs), opt_(opt), names_(names), n_(int(feats.size())), failures_(feats.size(), 0) {
+  r_.cameras = cameras;
+  r_.images.resize(n_);
+  r_.keypoints.resize(n_);
+  for (int i = 0; i < n_; ++i) {
+    r_.images[i].camera = camera_of_image[i];
+    r_.keypoints[i] = feats[i].keypoints;
   }
-  BuildTracks(r, pairs);
-  spdlog::info("mapper: {} tracks from {} verified pairs", r.tracks.size(), pairs.size());
-  if (pairs.empty()) Fail("", "no image pair could be matched (textureless, blurred or unrelated images?)", "give overlapping, textured photos");
+  BuildTracks(r_, pairs_);
+  spdlog::info("mapper: {} tracks from {} verified pairs", r_.tracks.size(), pairs_.size());
+  if (pairs_.empty()) Fail("", "no image pair could be matched (textureless, blurred or unrelated images?)", "give overlapping, textured photos");
+  bundle_ = MakeBundleOptions(opt_, opt_.ba_max_iterations);
+}
 
+void IncrementalMapper::InitializeFromBestPair() {
   // Initial pair: among pairs with enough parallax, the one whose images are best connected
   // (most verified matches overall) and which has the most inliers itself.
-  std::vector<int> connectivity(n, 0);
-  for (const auto& p : pairs) {
+  std::vector<int> connectivity(n_, 0);
+  for (const auto& p : pairs_) {
     connectivity[p.i] += int(p.matches.size());
     connectivity[p.j] += int(p.matches.size());
   }
-  std::vector<int> order(pairs.size());
+  std::vector<int> order(pairs_.size());
   std::iota(order.begin(), order.end(), 0);
   std::sort(order.begin(), order.end(), [&](int a, int b) {
-    const double sa = double(pairs[a].matches.size()) * std::sqrt(double(connectivity[pairs[a].i]) * connectivity[pairs[a].j]);
-    const double sb = double(pairs[b].matches.size()) * std::sqrt(double(connectivity[pairs[b].i]) * connectivity[pairs[b].j]);
+    const double sa = double(pairs_[a].matches.size()) * std::sqrt(double(connectivity[pairs_[a].i]) * connectivity[pairs_[a].j]);
+    const double sb = double(pairs_[b].matches.size()) * std::sqrt(double(connectivity[pairs_[b].i]) * connectivity[pairs_[b].j]);
     return sa > sb;
   });
   int init = -1;
@@ -334,10 +336,10 @@ SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, 
   double best_angle_seen = 0;
   for (int k = 0; k < std::min<int>(order.size(), 60); ++k) {
     InitCandidate c;
-    if (!TwoView(r, pairs[order[k]], &c)) continue;
-    if (c.homography_ratio > opt.init_max_homography_ratio) continue;
+    if (!TwoView(r_, pairs_[order[k]], &c)) continue;
+    if (c.homography_ratio > opt_.init_max_homography_ratio) continue;
     best_angle_seen = std::max(best_angle_seen, c.median_angle_deg);
-    if (c.median_angle_deg >= opt.init_min_angle_deg) {
+    if (c.median_angle_deg >= opt_.init_min_angle_deg) {
       init = order[k];
       best = c;
       break;
@@ -346,188 +348,222 @@ SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, 
   if (init < 0)
     Fail("", "no image pair has enough parallax for an initial model (largest median angle " + std::to_string(best_angle_seen) +
              " deg; pure rotation or identical frames?)", "move the camera between shots");
-  {
-    const auto& p = pairs[init];
-    r.images[p.i].registered = r.images[p.j].registered = true;
-    r.images[p.i].q = Eigen::Quaterniond::Identity();
-    r.images[p.i].t.setZero();
-    r.images[p.j].q = Eigen::Quaterniond(best.R);
-    r.images[p.j].t = best.t;
-    spdlog::info("mapper: initial pair {} - {} ({} inliers, median angle {:.1f} deg)", names[p.i], names[p.j], best.inliers, best.median_angle_deg);
-  }
-  Retriangulate(r, opt);
-  BundleOptions bo = MakeBundleOptions(opt, opt.ba_max_iterations);
-  bo.fixed_image = pairs[init].i;
-  BundleAdjust(r, bo);
-  FilterObservations(r, opt);
+  const auto& p = pairs_[init];
+  r_.images[p.i].registered = r_.images[p.j].registered = true;
+  r_.images[p.i].q = Eigen::Quaterniond::Identity();
+  r_.images[p.i].t.setZero();
+  r_.images[p.j].q = Eigen::Quaterniond(best.R);
+  r_.images[p.j].t = best.t;
+  spdlog::info("mapper: initial pair {} - {} ({} inliers, median angle {:.1f} deg)", names_[p.i], names_[p.j], best.inliers, best.median_angle_deg);
+  Retriangulate(r_, opt_);
+  bundle_.fixed_image = p.i;
+  BundleAdjust(r_, bundle_);
+  FilterObservations(r_, opt_);
+}
 
-  Progress prog("sfm", n);
-  prog.Tick(2);
-  std::vector<int> failures(n, 0);
-  int since_global = 0;
-  while (true) {
-    Progress::ThrowIfInterrupted("structure from motion");
-    // Next best image: the most 2D-3D correspondences.
-    std::vector<std::pair<int, int>> cand;
-    for (int i = 0; i < n; ++i) {
-      if (r.images[i].registered || failures[i] >= 2) continue;
-      int c = 0;
-      for (int tk : r.images[i].kp_track)
-        if (tk >= 0 && r.tracks[tk].triangulated) ++c;
-      if (c >= opt.min_pnp_inliers) cand.emplace_back(-c, i);
-    }
-    if (cand.empty()) {
-      // Last resort before giving up: register from a strong pair with a registered image.
-      bool rescued = false;
-      for (int i = 0; i < n && !rescued; ++i) {
-        if (r.images[i].registered || failures[i] >= 3) continue;
-        if (RegisterFromPair(r, i, pairs, opt)) {
-          spdlog::info("mapper: registered {} from a two-view relative pose", names[i]);
-          rescued = true;
-          prog.Tick();
-        } else {
-          failures[i] = 3;
-        }
-      }
-      if (rescued) {
-        Retriangulate(r, opt);
-        BundleAdjust(r, bo);
-        FilterObservations(r, opt);
-        Retriangulate(r, opt);
-        // A rescued image must end up supported by enough points, else it is taken out again.
-        std::vector<int> support(n, 0);
-        for (const auto& tr : r.tracks)
-          if (tr.triangulated)
-            for (const auto& o : tr.observations) support[o.frame]++;
-        for (int i = 0; i < n; ++i) {
-          if (!r.images[i].registered || support[i] >= opt.min_pnp_inliers) continue;
-          spdlog::info("mapper: {} has only {} supporting points; unregistered", names[i], support[i]);
-          r.images[i].registered = false;
-          for (auto& tr : r.tracks) {
-            auto& ob = tr.observations;
-            ob.erase(std::remove_if(ob.begin(), ob.end(), [&](const TrackElement& e) { return e.frame == i; }), ob.end());
-            if (tr.triangulated && ob.size() < 2) { tr.triangulated = false; ob.clear(); }
-          }
-          failures[i] = 3;
-        }
-        continue;
-      }
-      for (int i = 0; i < n; ++i) {
-        if (r.images[i].registered) continue;
-        int c = 0;
-        for (int tk : r.images[i].kp_track) c += tk >= 0 && r.tracks[tk].triangulated;
-        spdlog::debug("mapper: {} left with {} 2D-3D correspondences ({} failures)", names[i], c, failures[i]);
-      }
-      break;
-    }
-    std::sort(cand.begin(), cand.end());
-    bool registered_one = false;
-    for (auto [negc, i] : cand) {
-      std::vector<cv::Point3d> obj;
-      std::vector<cv::Point2d> img;
-      std::vector<int> kps;
-      for (int k = 0; k < int(r.images[i].kp_track.size()); ++k) {
-        const int tk = r.images[i].kp_track[k];
-        if (tk < 0 || !r.tracks[tk].triangulated) continue;
-        const auto& X = r.tracks[tk].X;
-        obj.emplace_back(X.x(), X.y(), X.z());
-        img.emplace_back(r.keypoints[i][k].x(), r.keypoints[i][k].y());
-        kps.push_back(k);
-      }
-      const SfmCamera& cam = r.CameraOf(i);
-      cv::Mat K = (cv::Mat_<double>(3, 3) << cam.f, 0, cam.cx, 0, cam.f, cam.cy, 0, 0, 1);
-      cv::Mat rvec, tvec, inl;
-      bool ok = false;
-      try {
-        ok = cv::solvePnPRansac(obj, img, K, cv::noArray(), rvec, tvec, false, 2000, opt.pnp_error_px, 0.9999, inl, cv::SOLVEPNP_EPNP);
-      } catch (const cv::Exception&) {
-        ok = false;
-      }
-      if (!ok || inl.rows < opt.min_pnp_inliers) {
-        failures[i]++;
-        continue;
-      }
-      std::vector<cv::Point3d> obj_in;
-      std::vector<cv::Point2d> img_in;
-      for (int k = 0; k < inl.rows; ++k) {
-        obj_in.push_back(obj[inl.at<int>(k)]);
-        img_in.push_back(img[inl.at<int>(k)]);
-      }
-      cv::solvePnP(obj_in, img_in, K, cv::noArray(), rvec, tvec, true, cv::SOLVEPNP_ITERATIVE);
-      cv::Mat Rm;
-      cv::Rodrigues(rvec, Rm);
-      Eigen::Matrix3d R;
-      Eigen::Vector3d t;
-      cv::cv2eigen(Rm, R);
-      cv::cv2eigen(tvec, t);
-      r.images[i].q = Eigen::Quaterniond(R);
-      r.images[i].t = t;
-      r.images[i].registered = true;
-      spdlog::info("mapper: registered {} ({} of {} correspondences)", names[i], inl.rows, obj.size());
-      // Attach inlier observations to their points.
-      for (int k = 0; k < inl.rows; ++k) {
-        const int kp = kps[inl.at<int>(k)];
-        r.tracks[r.images[i].kp_track[kp]].observations.push_back({i, kp});
-      }
-      registered_one = true;
-      prog.Tick();
-      break;
-    }
-    if (!registered_one) continue;  // failures counted; try the remaining candidates
-    Retriangulate(r, opt);
-    ++since_global;
-    // Global BA after every registration while the model is small, then every few images.
-    const int reg = r.NumRegistered();
-    if (reg <= 20 || since_global >= std::max(1, reg / 10)) {
-      bo.max_iterations = reg <= 20 ? opt.ba_max_iterations : 25;
-      BundleAdjust(r, bo);
-      since_global = 0;
-    }
-    FilterObservations(r, opt);
-    Retriangulate(r, opt);
+std::vector<int> IncrementalMapper::NextImages() const {
+  // Next best images: the most 2D-3D correspondences first.
+  std::vector<std::pair<int, int>> cand;
+  for (int i = 0; i < n_; ++i) {
+    if (r_.images[i].registered || failures_[i] >= 2) continue;
+    int c = 0;
+    for (int tk : r_.images[i].kp_track)
+      if (tk >= 0 && r_.tracks[tk].triangulated) ++c;
+    if (c >= opt_.min_pnp_inliers) cand.emplace_back(-c, i);
   }
-  prog.Done();
+  std::sort(cand.begin(), cand.end());
+  std::vector<int> out;
+  for (const auto& c : cand) out.push_back(c.second);
+  return out;
+}
+
+bool IncrementalMapper::RegisterImage(int i) {
+  std::vector<cv::Point3d> obj;
+  std::vector<cv::Point2d> img;
+  std::vector<int> kps;
+  for (int k = 0; k < int(r_.images[i].kp_track.size()); ++k) {
+    const int tk = r_.images[i].kp_track[k];
+    if (tk < 0 || !r_.tracks[tk].triangulated) continue;
+    const auto& X = r_.tracks[tk].X;
+    obj.emplace_back(X.x(), X.y(), X.z());
+    img.emplace_back(r_.keypoints[i][k].x(), r_.keypoints[i][k].y());
+    kps.push_back(k);
+  }
+  const SfmCamera& cam = r_.CameraOf(i);
+  cv::Mat K = (cv::Mat_<double>(3, 3) << cam.f, 0, cam.cx, 0, cam.f, cam.cy, 0, 0, 1);
+  cv::Mat rvec, tvec, inl;
+  bool ok = false;
+  try {
+    ok = cv::solvePnPRansac(obj, img, K, cv::noArray(), rvec, tvec, false, 2000, opt_.pnp_error_px, 0.9999, inl, cv::SOLVEPNP_EPNP);
+  } catch (const cv::Exception&) {
+    ok = false;
+  }
+  if (!ok || inl.rows < opt_.min_pnp_inliers) {
+    failures_[i]++;
+    return false;
+  }
+  std::vector<cv::Point3d> obj_in;
+  std::vector<cv::Point2d> img_in;
+  for (int k = 0; k < inl.rows; ++k) {
+    obj_in.push_back(obj[inl.at<int>(k)]);
+    img_in.push_back(img[inl.at<int>(k)]);
+  }
+  cv::solvePnP(obj_in, img_in, K, cv::noArray(), rvec, tvec, true, cv::SOLVEPNP_ITERATIVE);
+  cv::Mat Rm;
+  cv::Rodrigues(rvec, Rm);
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+  cv::cv2eigen(Rm, R);
+  cv::cv2eigen(tvec, t);
+  r_.images[i].q = Eigen::Quaterniond(R);
+  r_.images[i].t = t;
+  r_.images[i].registered = true;
+  spdlog::info("mapper: registered {} ({} of {} correspondences)", names_[i], inl.rows, obj.size());
+  // Attach inlier observations to their points.
+  for (int k = 0; k < inl.rows; ++k) {
+    const int kp = kps[inl.at<int>(k)];
+    r_.tracks[r_.images[i].kp_track[kp]].observations.push_back({i, kp});
+  }
+  return true;
+}
+
+bool IncrementalMapper::RescueFromRelativePose() {
+  // Last resort before giving up: register from a strong pair with a registered image.
+  bool rescued = false;
+  for (int i = 0; i < n_ && !rescued; ++i) {
+    if (r_.images[i].registered || failures_[i] >= 3) continue;
+    if (RegisterFromPair(r_, i, pairs_, opt_)) {
+      spdlog::info("mapper: registered {} from a two-view relative pose", names_[i]);
+      rescued = true;
+    } else {
+      failures_[i] = 3;
+    }
+  }
+  if (!rescued) return false;
+  Retriangulate(r_, opt_);
+  BundleAdjust(r_, bundle_);
+  FilterObservations(r_, opt_);
+  Retriangulate(r_, opt_);
+  // A rescued image must end up supported by enough points, else it is taken out again.
+  std::vector<int> support(n_, 0);
+  for (const auto& tr : r_.tracks)
+    if (tr.triangulated)
+      for (const auto& o : tr.observations) support[o.frame]++;
+  for (int i = 0; i < n_; ++i) {
+    if (!r_.images[i].registered || support[i] >= opt_.min_pnp_inliers) continue;
+    spdlog::info("mapper: {} has only {} supporting points; unregistered", names_[i], support[i]);
+    r_.images[i].registered = false;
+    for (auto& tr : r_.tracks) {
+      auto& ob = tr.observations;
+      ob.erase(std::remove_if(ob.begin(), ob.end(), [&](const TrackElement& e) { return e.frame == i; }), ob.end());
+      if (tr.triangulated && ob.size() < 2) { tr.triangulated = false; ob.clear(); }
+    }
+    failures_[i] = 3;
+  }
+  return true;
+}
+
+void IncrementalMapper::TriangulateAndAdjust() {
+  Retriangulate(r_, opt_);
+  ++since_global_;
+  // Global BA after every registration while the model is small, then every few images.
+  const int reg = r_.NumRegistered();
+  if (reg <= 20 || since_global_ >= std::max(1, reg / 10)) {
+    bundle_.max_iterations = reg <= 20 ? opt_.ba_max_iterations : 25;
+    BundleAdjust(r_, bundle_);
+    since_global_ = 0;
+  }
+  FilterObservations(r_, opt_);
+  Retriangulate(r_, opt_);
+}
+
+BundleReport IncrementalMapper::FinalAdjust() {
   // Final global adjustment (principal point too when asked), filtering, re-triangulation.
   for (int round = 0; round < 2; ++round) {
-    bo.max_iterations = opt.ba_max_iterations * 2;
-    bo.refine_principal_point = opt.refine_principal_point && opt.refine_focal && round == 1 &&
-                                r.NumRegistered() >= opt.principal_point_min_images;
-    const SfmReconstruction saved = bo.refine_principal_point ? r : SfmReconstruction();
-    BundleAdjust(r, bo);
-    if (bo.refine_principal_point) {
+    bundle_.max_iterations = opt_.ba_max_iterations * 2;
+    bundle_.refine_principal_point = opt_.refine_principal_point && opt_.refine_focal && round == 1 &&
+                                     r_.NumRegistered() >= opt_.principal_point_min_images;
+    const SfmReconstruction saved = bundle_.refine_principal_point ? r_ : SfmReconstruction();
+    BundleAdjust(r_, bundle_);
+    if (bundle_.refine_principal_point) {
       // The principal point is weakly observable: keep it only when it stays plausible.
       bool plausible = true;
-      for (size_t c = 0; c < r.cameras.size(); ++c) {
-        const double dx = std::abs(r.cameras[c].cx - saved.cameras[c].cx), dy = std::abs(r.cameras[c].cy - saved.cameras[c].cy);
+      for (size_t c = 0; c < r_.cameras.size(); ++c) {
+        const double dx = std::abs(r_.cameras[c].cx - saved.cameras[c].cx), dy = std::abs(r_.cameras[c].cy - saved.cameras[c].cy);
         const double side = 2.0 * std::max(saved.cameras[c].cx, saved.cameras[c].cy);
-        plausible &= dx < opt.principal_point_max_shift * side && dy < opt.principal_point_max_shift * side;
+        plausible &= dx < opt_.principal_point_max_shift * side && dy < opt_.principal_point_max_shift * side;
       }
       if (!plausible) {
         spdlog::info("mapper: refined principal point implausible; kept at the image centre");
-        r = saved;
-        bo.refine_principal_point = false;
-        BundleAdjust(r, bo);
+        r_ = saved;
+        bundle_.refine_principal_point = false;
+        BundleAdjust(r_, bundle_);
       }
     }
-    FilterObservations(r, opt);
-    Retriangulate(r, opt);
+    FilterObservations(r_, opt_);
+    Retriangulate(r_, opt_);
   }
-  BundleReport final_rep = BundleAdjust(r, bo);
-  FilterObservations(r, opt);
-  if (report) {
-    report->registered = r.NumRegistered();
-    report->unregistered.clear();
-    for (int i = 0; i < n; ++i)
-      if (!r.images[i].registered) report->unregistered.push_back(i);
-    report->final_rmse_px = final_rep.final_rmse_px;
-    int pts = 0;
-    size_t obs = 0;
-    for (const auto& tr : r.tracks)
-      if (tr.triangulated) { ++pts; obs += tr.observations.size(); }
-    report->points = pts;
-    report->mean_track_length = pts ? double(obs) / pts : 0;
+  BundleReport final_rep = BundleAdjust(r_, bundle_);
+  FilterObservations(r_, opt_);
+  return final_rep;
+}
+
+void IncrementalMapper::LogUnregistered() const {
+  for (int i = 0; i < n_; ++i) {
+    if (r_.images[i].registered) continue;
+    int c = 0;
+    for (int tk : r_.images[i].kp_track) c += tk >= 0 && r_.tracks[tk].triangulated;
+    spdlog::debug("mapper: {} left with {} 2D-3D correspondences ({} failures)", names_[i], c, failures_[i]);
   }
-  return r;
+}
+
+MapperReport IncrementalMapper::Report(const BundleReport& final_bundle) const {
+  MapperReport rep;
+  rep.registered = r_.NumRegistered();
+  for (int i = 0; i < n_; ++i)
+    if (!r_.images[i].registered) rep.unregistered.push_back(i);
+  rep.final_rmse_px = final_bundle.final_rmse_px;
+  int pts = 0;
+  size_t obs = 0;
+  for (const auto& tr : r_.tracks)
+    if (tr.triangulated) { ++pts; obs += tr.observations.size(); }
+  rep.points = pts;
+  rep.mean_track_length = pts ? double(obs) / pts : 0;
+  return rep;
+}
+
+SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
+                                       const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
+                                       const MapperOptions& opt, const std::vector<std::string>& names, MapperReport* report) {
+  IncrementalMapper mapper(feats, pairs, cameras, camera_of_image, opt, names);
+  mapper.InitializeFromBestPair();
+  Progress prog("sfm", int(feats.size()));
+  prog.Tick(2);
+  while (true) {
+    Progress::ThrowIfInterrupted("structure from motion");
+    const std::vector<int> next = mapper.NextImages();
+    if (next.empty()) {
+      if (mapper.RescueFromRelativePose()) {
+        prog.Tick();
+        continue;
+      }
+      mapper.LogUnregistered();
+      break;
+    }
+    bool registered_one = false;
+    for (int i : next)
+      if (mapper.RegisterImage(i)) {
+        registered_one = true;
+        prog.Tick();
+        break;
+      }
+    if (!registered_one) continue;  // failures counted; try the remaining candidates
+    mapper.TriangulateAndAdjust();
+  }
+  prog.Done();
+  const BundleReport final_rep = mapper.FinalAdjust();
+  if (report) *report = mapper.Report(final_rep);
+  return mapper.TakeReconstruction();
 }
 
 }  // namespace dage

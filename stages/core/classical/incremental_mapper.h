@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "stages/core/classical/bundle_adjustment.h"
 #include "stages/core/classical/features.h"
 #include "stages/core/classical/matching.h"
 #include "stages/core/classical/options.h"
@@ -24,8 +25,45 @@ struct MapperReport {
 // drops that image. Fills r.tracks and every image's kp_track (r.images/keypoints must be sized).
 void BuildTracks(SfmReconstruction& r, const std::vector<VerifiedPair>& pairs);
 
-// cameras: initial intrinsics (one per camera id), camera_of_image: camera id per image.
-// Throws dage::Error for degenerate input (no initial pair, too few matches).
+// The incremental mapper, step by step (RunIncrementalMapper drives it): initialise from the best
+// pair, then repeatedly pick the next images, register one by PnP, triangulate and adjust; a
+// relative-pose rescue when no image has enough 2D-3D correspondences; a final adjustment.
+class IncrementalMapper {
+ public:
+  // cameras: initial intrinsics (one per camera id), camera_of_image: camera id per image.
+  // Builds the tracks; throws dage::Error when no pair was matched.
+  IncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs, const std::vector<SfmCamera>& cameras,
+                    const std::vector<int>& camera_of_image, const MapperOptions& opt, const std::vector<std::string>& names);
+  // Two-view model from the best-connected pair with enough parallax (throws when none has).
+  void InitializeFromBestPair();
+  // Unregistered images with enough 2D-3D correspondences, most first.
+  std::vector<int> NextImages() const;
+  // PnP RANSAC + refinement; false (and one more failure counted) when it does not hold.
+  bool RegisterImage(int image);
+  // Registers one image from a two-view relative pose with a registered one; false when none can.
+  bool RescueFromRelativePose();
+  // After a registration: triangulate, global bundle adjustment when due, filter.
+  void TriangulateAndAdjust();
+  // Final rounds of bundle adjustment (principal point when asked and plausible).
+  BundleReport FinalAdjust();
+  void LogUnregistered() const;
+  MapperReport Report(const BundleReport& final_bundle) const;
+  const SfmReconstruction& Reconstruction() const { return r_; }
+  SfmReconstruction TakeReconstruction() { return std::move(r_); }
+
+ private:
+  SfmReconstruction r_;
+  const std::vector<VerifiedPair>& pairs_;
+  MapperOptions opt_;
+  std::vector<std::string> names_;
+  int n_ = 0;
+  std::vector<int> failures_;
+  int since_global_ = 0;
+  BundleOptions bundle_;
+};
+
+// Runs the mapper to completion. Throws dage::Error for degenerate input (no initial pair, too
+// few matches).
 SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
                                        const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
                                        const MapperOptions& opt, const std::vector<std::string>& names, MapperReport* report);

@@ -14,7 +14,7 @@ struct Reader {
   std::string path;
   const json& At(const json& j, const std::string& key, const std::string& where) const {
     if (!j.is_object() || !j.contains(key))
-      Fail(path, "config field '" + where + key + "' is missing", "use a config in the schema of shared/dage/tiny-config.json");
+      Fail(path, "config field '" + where + key + "' is missing", "use a network config in the schema of docs/dage.md");
     return j.at(key);
   }
   int Int(const json& j, const std::string& key, const std::string& where) const {
@@ -80,7 +80,7 @@ ConvStackConfig ReadStack(const Reader& r, const json& j, const std::string& w) 
 
 NetConfig LoadNetConfig(const std::string& path, const std::string& section) {
   std::ifstream in(path);
-  if (!in) Fail(path, "cannot open the network config", "pass --config with a JSON file in the schema of shared/dage/tiny-config.json");
+  if (!in) Fail(path, "cannot open the network config", "pass --config with a JSON file in the schema of docs/dage.md");
   json root;
   try {
     root = json::parse(in);

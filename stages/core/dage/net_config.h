@@ -1,6 +1,6 @@
-// Sizes and flags of a DAGE network, read from a JSON config in the schema of
-// shared/dage/tiny-config.json ("dage-golden-config/1"); its `tiny` and `full` sections are two
-// instances. Every block of the network takes its dimensions from here, never from constants.
+// Sizes and flags of a DAGE network, read from a JSON config in the "dage-golden-config/1"
+// schema (docs/dage.md): named sections (for example `tiny` and `full`), each a complete set of
+// sizes. Every block of the network takes its dimensions from here, never from constants.
 #pragma once
 #include <array>
 #include <string>
