@@ -3,7 +3,7 @@ include(GoogleTest)
 add_library(dage_test_util STATIC test_util.cc)
 target_link_libraries(dage_test_util PUBLIC GTest::gtest dage_datasets dage_scene)
 target_compile_definitions(dage_test_util PUBLIC DAGE_TEST_SHARED_DIR="${DAGE_SHARED_DIR}" DAGE_TEST_BINARY="$<TARGET_FILE:dage>"
-  DAGE_TEST_TMP_DIR="${CMAKE_BINARY_DIR}/test-tmp")
+  DAGE_TEST_TMP_DIR="${CMAKE_BINARY_DIR}/test-tmp" DAGE_TEST_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 # One program per area; each test case is its own ctest entry, labelled with its tier:
 #   unit         the maths and the formats, seconds

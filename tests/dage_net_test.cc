@@ -17,6 +17,7 @@
 #include "export/prediction_io.h"
 #include "stages/core/dage/dage_model.h"
 #include "stages/core/dage/focal_shift.h"
+#include "export/colmap_model.h"
 #include "stages/core/dage/layers.h"
 #include "stages/core/dage/net_runner.h"
 #include "stages/core/dage/preprocess.h"
@@ -68,6 +69,14 @@ void ExpectMatchesGolden(const std::map<std::string, at::Tensor>& ref, const std
     }
   }
   EXPECT_GE(compared, 44) << what;
+  // The solver's focal and shift, frame by frame, within 1e-3 relative (its ftol).
+  for (const char* name : {"infer.focal", "infer.shift"}) {
+    const at::Tensor r = ref.at(name).to(at::kDouble), g = got.at(name).to(at::kDouble);
+    for (int64_t i = 0; i < r.numel(); ++i) {
+      const double a = r[i].item<double>(), b = g[i].item<double>();
+      EXPECT_LE(std::fabs(a - b), 1e-3 * std::fabs(a) + 1e-7) << what << ": " << name << "[" << i << "] " << b << " vs official " << a;
+    }
+  }
 }
 
 struct Case {
@@ -122,7 +131,11 @@ TEST_P(GoldenCase, FromPreprocessedInputsMatchesOfficialCode) {
   ExpectMatchesGolden(ref, RunFromPreprocessed(*m, ref, tokens), "from preprocessed inputs");
 }
 
-INSTANTIATE_TEST_SUITE_P(Tiny, GoldenCase, ::testing::Values(Case{"tiny-case1.safetensors", 1200}, Case{"tiny-case2.safetensors", 1400}),
+// Case 3 is portrait (3 Temple frames rotated): the portrait branch of the size rules and of the
+// focal/shift solver.
+INSTANTIATE_TEST_SUITE_P(Tiny, GoldenCase,
+                         ::testing::Values(Case{"tiny-case1.safetensors", 1200}, Case{"tiny-case2.safetensors", 1400},
+                                           Case{"tiny-case3.safetensors", 1000}),
                          [](const ::testing::TestParamInfo<Case>& i) { return i.param.file.substr(5, 5); });
 
 TEST(DageNet, StreamSizesFollowTheOfficialRules) {
@@ -160,6 +173,24 @@ TEST(DageNet, FocalShiftSolverMatchesOfficialOnARealPointMap) {
   // And near the truth (585 px over half the 800 px diagonal; z lowered by 0.25 m).
   EXPECT_NEAR(fs.focal, 1.4625, 0.01);
   EXPECT_NEAR(fs.shift, 0.25, 0.01);
+}
+
+// The fov_x branch of get_intrinsics: the focal given, only the shift solved. With the true
+// focal the shift comes out nearer the truth than the free solve's.
+TEST(DageNet, ShiftSolverWithAKnownFocal) {
+  DAGE_REQUIRE_SHARED("dage/tiny-case2.safetensors");
+  const auto ref = LoadAll(Golden("tiny-case2.safetensors"));
+  const at::Tensor uv = ref.at("solver_test.uv_lr_masked").contiguous(), xyz = ref.at("solver_test.xyz_lr_masked").contiguous();
+  const std::vector<float> uvv(uv.data_ptr<float>(), uv.data_ptr<float>() + uv.numel());
+  const std::vector<float> xyzv(xyz.data_ptr<float>(), xyz.data_ptr<float>() + xyz.numel());
+  // 585 px in a 640 x 480 image: relative to half the 800 px diagonal.
+  const double focal = RelativeFocal(585, 640, 480);
+  EXPECT_NEAR(focal, 1.4625, 1e-12);
+  const FocalShift known = SolveShift(uvv, xyzv, float(focal)), free = SolveFocalShift(uvv, xyzv);
+  EXPECT_FLOAT_EQ(float(known.focal), float(focal));
+  EXPECT_NEAR(known.shift, 0.25, 0.01);
+  EXPECT_LE(std::fabs(known.shift - 0.25), std::fabs(free.shift - 0.25) + 1e-4);
+  std::printf("[ dage ] solver_test shift: free %.5f (focal %.5f), focal given %.5f; truth 0.25\n", free.shift, free.focal, known.shift);
 }
 
 TEST(DageNet, InterpolatedRopeScalesPositionsBeyondTheMaximum) {
@@ -386,6 +417,36 @@ TEST(DageCore, ReconstructWritesTheNetworkOutputAsThePrediction) {
   }
 }
 
+// --intrinsics with the DAGE core: the focal goes to the shift-only recovery and the prediction
+// (and so every export) carries the given intrinsics at the pointmap's size.
+TEST(DageCore, KnownIntrinsicsAreCarriedByThePrediction) {
+  DAGE_REQUIRE_SHARED("dage/tiny-weights.safetensors");
+  DAGE_REQUIRE_SHARED("datasets/templeSparseRing");
+  TempDir tmp("dage-core-k");
+  const std::string ds = SharedDir() + "/datasets/templeSparseRing";
+  std::string out;
+  const int rc = RunDage("reconstruct " + ds + " -o " + (tmp / "ws") + " --max-frames 3 --core dage --config " + Golden("tiny-config.json") +
+                             " --section tiny --weights " + Golden("tiny-weights.safetensors") +
+                             " --hr-tokens 300 --mesh none --format colmap-txt --intrinsics 1520.4,1525.9,302.3,246.9"
+                             // random weights: pointmaps that no real camera sees; keep every point
+                             " --min-views 0",
+                         &out);
+  ASSERT_EQ(rc, 0) << out;
+  const Prediction pred = ReadPrediction(tmp / "ws/core");
+  for (const auto& f : pred.frames) {
+    ASSERT_EQ(f.points.cols, 280);
+    const double s = 280.0 / 640.0;
+    EXPECT_NEAR(f.intrinsics.fx, 1520.4 * s, 1e-9);
+    EXPECT_NEAR(f.intrinsics.fy, 1525.9 * 210.0 / 480.0, 1e-9);
+    EXPECT_NEAR(f.intrinsics.cx, (302.3 + 0.5) * s - 0.5, 1e-9);
+  }
+  const ColmapModel m = ReadColmapText(tmp / "ws/export/sparse_txt/0");
+  ASSERT_FALSE(m.cameras.empty());
+  const ColmapPinhole k = ColmapPinholeOf(m.cameras.begin()->second);
+  EXPECT_NEAR(k.fx, 1520.4, 1e-6);
+  EXPECT_NEAR(k.fy, 1525.9, 1e-6);
+}
+
 TEST(DageCore, MissingWeightsIsAClearError) {
   DAGE_REQUIRE_SHARED("datasets/templeSparseRing");
   TempDir tmp("dage-core-err");
@@ -455,3 +516,38 @@ TEST(DageNet, AnyConfigurationInTheSchemaBuildsAndRunsOnPortraitFrames) {
 }
 
 }  // namespace
+
+// tools/convert_checkpoint.py on a checkpoint written by torch.save (Debian's python3-torch):
+// float16 tensors nested under ema_model with a DataParallel "module." prefix. The converted
+// file holds every tensor, in float32, equal to the float16 values, and `dage net` runs on it.
+TEST(Converter, ConvertsACheckpointWrittenByTorch) {
+  DAGE_REQUIRE_SHARED("dage/tiny-weights.safetensors");
+  DAGE_REQUIRE_SHARED("dage/tiny-case1.safetensors");
+  // Debian's python3 with python3-torch (./setup.sh installs it), whatever python3 PATH finds first.
+  ASSERT_EQ(std::system("/usr/bin/python3 -c 'import torch' 2>/dev/null"), 0) << "python3-torch is missing: ./setup.sh installs it";
+  TempDir tmp("converter");
+  const std::string src = DAGE_TEST_SOURCE_DIR;
+  const std::string ckpt = tmp / "dage.pt", out = tmp / "dage.safetensors";
+  ASSERT_EQ(std::system(("/usr/bin/python3 " + src + "/tests/tools/make_torch_checkpoint.py " + Golden("tiny-weights.safetensors") + " " + ckpt +
+                         " > /dev/null").c_str()),
+            0);
+  // The official key count is enforced unless asked otherwise.
+  EXPECT_NE(std::system(("/usr/bin/python3 " + src + "/tools/convert_checkpoint.py " + ckpt + " " + out + " > /dev/null 2>&1").c_str()), 0);
+  ASSERT_EQ(std::system(("/usr/bin/python3 " + src + "/tools/convert_checkpoint.py --allow-key-count-mismatch " + ckpt + " " + out + " > /dev/null").c_str()),
+            0);
+  const auto original = LoadAll(Golden("tiny-weights.safetensors")), converted = LoadAll(out);
+  ASSERT_EQ(converted.size(), original.size());
+  for (const auto& [name, t] : original) {
+    ASSERT_TRUE(converted.count(name)) << name;
+    EXPECT_TRUE(at::equal(converted.at(name), t.to(at::kHalf).to(at::kFloat))) << name;
+  }
+  auto meta = SafetensorsFile::Open(Golden("tiny-case1.safetensors"))->metadata();
+  const auto images = nlohmann::json::parse(meta.at("images")).get<std::vector<std::string>>();
+  std::string cmd = "net --config " + Golden("tiny-config.json") + " --section tiny --weights " + out + " --hr-tokens 1200 --dump " +
+                    (tmp / "dump.safetensors") + " --images";
+  for (const auto& rel : images) cmd += " " + SharedDir() + "/" + rel;
+  std::string log;
+  ASSERT_EQ(RunDage(cmd, &log), 0) << log;
+  const auto dump = LoadAll(tmp / "dump.safetensors");
+  EXPECT_TRUE(at::isfinite(dump.at("out.local_points_s4")).all().item<bool>());
+}

@@ -43,11 +43,16 @@ TEST(Ingest, EveryImageKind) {
   cv::imwrite(in / "e_rgba.png", Pattern(64, 48, CV_8UC4));
   cv::imwrite(in / "f_rgb.tiff", Pattern(64, 48));
   cv::imwrite(in / "g_16bit.tif", Pattern(64, 48, CV_16UC1));
+  // Formats OpenCV reads that exiv2 does not parse: the size comes from OpenCV.
+  cv::imwrite(in / "h_rgb.ppm", Pattern(64, 48));
+  cv::imwrite(in / "i_grey.pgm", Pattern(64, 48, CV_8UC1));
+  cv::imwrite(in / "j_rgb.bmp", Pattern(64, 48));
   std::ofstream(in / "notes.txt") << "not an image; ignored";
   const IngestReport rep = RunIngest(in.path(), out / "frames", {});
-  EXPECT_EQ(rep.frames, 7);
+  EXPECT_EQ(rep.frames, 10);
+  EXPECT_EQ(rep.ignored, std::vector<std::string>{"notes.txt"});  // named, so the user is told
   const auto frames = LoadFrames(out / "frames");
-  ASSERT_EQ(frames.size(), 7u);
+  ASSERT_EQ(frames.size(), 10u);
   EXPECT_EQ(frames[0].name, "a_rgb.jpg");  // sorted by name
   for (const auto& f : frames) {
     EXPECT_EQ(f.image.type(), CV_8UC3) << f.name;

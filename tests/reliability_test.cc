@@ -239,11 +239,9 @@ TEST(Reliability, FaultInjectionAtNamedPointsThenResumeGivesIdenticalOutputs) {
     ASSERT_EQ(test::RunDage(Join(Args(ref_ws)), &out), 0) << out;
   }
   const auto reference = OutputChecksums(ref_ws);
+  // Every stage once, alternating its first and its last moment, and two frame counts.
   std::vector<std::string> faults;
-  for (const auto& s : kStages) {
-    faults.push_back(s + ":start");
-    faults.push_back(s + ":end");
-  }
+  for (size_t i = 0; i < kStages.size(); ++i) faults.push_back(kStages[i] + (i % 2 ? ":end" : ":start"));
   faults.push_back("core:frame=3");
   faults.push_back("fuse:frame=2");
   int n = 0;

@@ -43,8 +43,9 @@ class CoreStage : public Stage {
              {"focal_final", cr.focal_final}, {"reprojection_rmse_px", cr.reprojection_rmse_px}, {"points", cr.points},
              {"mean_track_length", cr.mean_track_length}, {"seconds_sparse", cr.seconds_sparse}, {"seconds_dense", cr.seconds_dense}};
     } else {
-      if (!o_.intrinsics.empty()) Fail("--intrinsics", "is not used by the DAGE core yet", "drop --intrinsics or use --core classical");
-      pred = RunDageCore(frames, o_.dage, &rep);
+      std::optional<Intrinsics> known;
+      if (!o_.intrinsics.empty()) known = ParseIntrinsicsSpec(o_.intrinsics);
+      pred = RunDageCore(frames, o_.dage, known ? &*known : nullptr, &rep);
     }
     WritePrediction(ctx.out_dir, pred);
     WriteJsonFile(ctx.out_dir + "/report.json", rep);

@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <cmath>
+#include <optional>
 
 #include "base/progress.h"
 #include "base/error.h"
@@ -11,7 +12,7 @@
 
 namespace dage {
 
-Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& opt, nlohmann::json* report) {
+Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& opt, const Intrinsics* known_intrinsics, nlohmann::json* report) {
   if (opt.weights.empty())
     Fail("--weights", "the DAGE core needs the official checkpoint", "pass --weights model.safetensors (tools/convert_checkpoint.py converts the .pt), or use --core classical");
   if (opt.config.empty()) Fail("--config", "the DAGE core needs the network config", "pass --config with the network configuration JSON (its schema: docs/dage.md)");
@@ -27,6 +28,14 @@ Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& 
   }
   net::NetRunOptions nopt;
   nopt.threads = WorkerThreads();
+  std::optional<Intrinsics> known;
+  if (known_intrinsics) {
+    known = (known_intrinsics->width == 0 || known_intrinsics->width == frames[0].width) ? *known_intrinsics
+                                                                                        : known_intrinsics->Rescaled(frames[0].width, frames[0].height);
+    known->width = frames[0].width;
+    known->height = frames[0].height;
+    nopt.known_fx_px = 0.5 * (known->fx + known->fy);
+  }
   nopt.config = opt.config;
   nopt.section = opt.section;
   nopt.weights = opt.weights;
@@ -65,6 +74,8 @@ Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& 
     fp.intrinsics.width = fp.points.cols;
     fp.intrinsics.height = fp.points.rows;
     fp.intrinsics.fx = nf.fx, fp.intrinsics.fy = nf.fy, fp.intrinsics.cx = nf.cx, fp.intrinsics.cy = nf.cy;
+    // Given intrinsics are what the cameras are: exported as given (at the pointmap's size).
+    if (known) fp.intrinsics = known->Rescaled(fp.points.cols, fp.points.rows);
     Eigen::Matrix4d T;
     for (int k = 0; k < 16; ++k) T(k / 4, k % 4) = nf.pose[k];
     fp.pose = Pose::FromMatrix(T);
@@ -73,7 +84,8 @@ Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& 
   if (report)
     *report = {{"core", "dage"},           {"metric_scale", r.metric_scale}, {"lr_size", {r.lr_width, r.lr_height}},
                {"hr_size", {r.hr_width, r.hr_height}}, {"hr_tokens", opt.hr_tokens}, {"seconds_lr_stream", r.seconds_lr},
-               {"seconds_hr_stream", r.seconds_hr},    {"seconds_heads", r.seconds_heads}, {"registered", frames.size()}};
+               {"seconds_hr_stream", r.seconds_hr},    {"seconds_heads", r.seconds_heads}, {"registered", frames.size()},
+               {"intrinsics_given", bool(known)}};
   return pred;
 }
 

@@ -11,6 +11,9 @@
 
 namespace dage {
 
-Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& opt, nlohmann::json* report);
+// known_intrinsics (may be null): the cameras' intrinsics at the frames' resolution (or at the
+// resolution they state). The focal is then given to the focal/shift recovery (only the shift is
+// solved, as the official fov_x branch does) and the prediction carries these intrinsics.
+Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& opt, const Intrinsics* known_intrinsics, nlohmann::json* report);
 
 }  // namespace dage

@@ -4,7 +4,7 @@
 
 namespace dage {
 
-Prediction RunDageCore(const std::vector<Frame>&, const DageCoreOptions&, nlohmann::json*) {
+Prediction RunDageCore(const std::vector<Frame>&, const DageCoreOptions&, const Intrinsics*, nlohmann::json*) {
   Fail("--core dage", "this build has no DAGE network (configured with -DDAGE_WITH_TORCH=OFF)", "reconfigure with libtorch, or use --core classical");
 }
 

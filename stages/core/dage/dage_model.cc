@@ -239,7 +239,7 @@ DageOutputs DageModel::Run(const at::Tensor& lr_u8, const at::Tensor& hr_u8, int
     put("infer.solver_xyz_f" + std::to_string(f), xyz);
     std::vector<float> xyz_v(xyz.data_ptr<float>(), xyz.data_ptr<float>() + xyz.numel());
     std::vector<float> uv_v(uvm.data_ptr<float>(), uvm.data_ptr<float>() + uvm.numel());
-    const FocalShift fs = SolveFocalShift(uv_v, xyz_v);
+    const FocalShift fs = run.known_focal > 0 ? SolveShift(uv_v, xyz_v, float(run.known_focal)) : SolveFocalShift(uv_v, xyz_v);
     double fx = 0, fy = 0;
     NormalisedIntrinsics(fs.focal, aspect, &fx, &fy);
     out.focal[f] = float(fs.focal);

@@ -48,6 +48,9 @@ struct StageTimes {
 
 struct RunOptions {
   bool skip_adapter = false;  // the HR-only path: fused tokens = HR tokens (for tests and ablation)
+  // > 0: the focal is known (relative to half the image diagonal, as get_intrinsics' fov_x branch
+  // computes it) and only the shift is solved; else focal and shift are recovered.
+  double known_focal = 0;
 };
 
 class DageModel {

@@ -1,7 +1,10 @@
 #include "stages/core/dage/focal_shift.h"
 
+#include <Eigen/Core>
 #include <cmath>
 #include <limits>
+#include <unsupported/Eigen/NonLinearOptimization>
+#include <vector>
 
 namespace dage::net {
 namespace {
@@ -9,6 +12,7 @@ namespace {
 struct Problem {
   const std::vector<float>& uv;
   const std::vector<float>& xyz;
+  float fixed_focal = 0;  // > 0: solve_optimal_shift (the focal is given), else the focal is optimal per shift
   size_t m() const { return uv.size() / 2; }
   // Residuals f * xy / (z + shift) - uv with the optimal f for this shift (float64, as numpy
   // promotes the float32 inputs against the float64 shift).
@@ -23,101 +27,81 @@ struct Problem {
       num += px * uv[2 * i] + py * uv[2 * i + 1];
       den += px * px + py * py;
     }
-    const double f = num / den;
+    // A given focal is a float32 scalar against float64 arrays in numpy: promoted exactly.
+    const double f = fixed_focal > 0 ? double(fixed_focal) : num / den;
     for (size_t i = 0; i < 2 * M; ++i) r[i] = f * r[i] - double(uv[i]);
   }
 };
 
-double Norm(const std::vector<double>& v) {
-  double s = 0;
-  for (double x : v) s += x * x;
-  return std::sqrt(s);
-}
+// The residual function as MINPACK's lmdif sees it, for Eigen's port of MINPACK
+// (unsupported/Eigen/NonLinearOptimization). df is lmdif's fdjac2: a forward difference with step
+// sqrt(epsfcn)*|x| (sqrt(epsfcn) at x = 0) from the residuals already computed at x, counted as
+// one evaluation, so the evaluation budget means what scipy's max_nfev means.
+struct LmdifFunctor {
+  using Scalar = double;
+  enum { InputsAtCompileTime = Eigen::Dynamic, ValuesAtCompileTime = Eigen::Dynamic };
+  using InputType = Eigen::VectorXd;
+  using ValueType = Eigen::VectorXd;
+  using JacobianType = Eigen::MatrixXd;
 
+  const Problem& prob;
+  double eps;  // sqrt(max(epsfcn, machine epsilon))
+  mutable std::vector<double> buf;
+  mutable Eigen::VectorXd last_x, last_f;
+
+  int inputs() const { return 1; }
+  int values() const { return int(2 * prob.m()); }
+  int operator()(const Eigen::VectorXd& x, Eigen::VectorXd& f) const {
+    prob.Residuals(x[0], buf);
+    f = Eigen::Map<const Eigen::VectorXd>(buf.data(), Eigen::Index(buf.size()));
+    last_x = x;
+    last_f = f;
+    return 0;
+  }
+  int df(const Eigen::VectorXd& x, Eigen::MatrixXd& jac) const {
+    // lmder calls df right after evaluating f at x (the start or an accepted step).
+    Eigen::VectorXd f0 = (last_x.size() == 1 && last_x[0] == x[0]) ? last_f : Eigen::VectorXd();
+    if (f0.size() == 0) (*this)(x, f0);
+    double h = eps * std::fabs(x[0]);
+    if (h == 0) h = eps;
+    Eigen::VectorXd xh = x, fh;
+    xh[0] = x[0] + h;
+    (*this)(xh, fh);
+    jac.resize(f0.size(), 1);
+    jac.col(0) = (fh - f0) / h;
+    return 1;
+  }
+};
+
+}  // namespace
+
+namespace {
+// scipy.optimize.least_squares(fn, x0=0, ftol=1e-3, method='lm') as MoGe calls it.
+double SolveShiftLm(const Problem& prob, int* evaluations) {
+  // MINPACK lmdif with xtol = gtol = 1e-8, epsfcn = machine epsilon,
+  // factor 100, diag = 1 / x_scale = 1 (external scaling) and max_nfev = 100 n (n + 1) = 200.
+  LmdifFunctor fn{prob, std::sqrt(std::numeric_limits<double>::epsilon()), {}, {}, {}};
+  Eigen::LevenbergMarquardt<LmdifFunctor> lm(fn);
+  lm.parameters.ftol = 1e-3;
+  lm.parameters.xtol = 1e-8;
+  lm.parameters.gtol = 1e-8;
+  lm.parameters.factor = 100.0;
+  lm.parameters.maxfev = 200;
+  lm.parameters.epsfcn = std::numeric_limits<double>::epsilon();
+  lm.useExternalScaling = true;
+  lm.diag = Eigen::VectorXd::Ones(1);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(1);
+  lm.minimize(x);
+  *evaluations = int(lm.nfev);
+  return x[0];
+}
 }  // namespace
 
 FocalShift SolveFocalShift(const std::vector<float>& uv, const std::vector<float>& xyz) {
   FocalShift out;
   const Problem prob{uv, xyz};
   if (prob.m() == 0) return out;
-  // MINPACK lmdif for one unknown: forward-difference Jacobian with step sqrt(eps)*|x|, trust
-  // region delta = factor*|x| (factor 100, or 100 at x = 0), stop when both the actual and the
-  // predicted relative reductions of the sum of squares are below ftol, or the step is below
-  // xtol*|x|; at most 200 evaluations, as scipy's least_squares(method='lm') runs it.
-  const double ftol = 1e-3, xtol = 1e-8, factor = 100.0;
-  const double eps = std::sqrt(std::numeric_limits<double>::epsilon());
-  const int max_evals = 200;
-  double x = 0;
-  std::vector<double> f, fp, ft;
-  prob.Residuals(x, f);
-  out.evaluations = 1;
-  double fnorm = Norm(f);
-  double delta = 0, par = 0;
-  bool first = true, stop = false;
-  while (!stop && out.evaluations < max_evals) {
-    double h = eps * std::fabs(x);
-    if (h == 0) h = eps;
-    prob.Residuals(x + h, fp);
-    ++out.evaluations;
-    double jtj = 0, jtf = 0;
-    for (size_t i = 0; i < f.size(); ++i) {
-      const double j = (fp[i] - f[i]) / h;
-      jtj += j * j;
-      jtf += j * f[i];
-    }
-    const double jnorm = std::sqrt(jtj);
-    if (first) {
-      delta = factor * std::fabs(x);
-      if (delta == 0) delta = factor;
-      first = false;
-    }
-    if (jnorm == 0 || fnorm == 0) break;
-    // gtol test (cosine of the angle between f and J) with MINPACK's default gtol = 1e-8.
-    if (std::fabs(jtf) / (jnorm * fnorm) <= 1e-8) break;
-    while (true) {
-      // Levenberg-Marquardt step for one unknown: p = -J^T f / (J^T J + par); par = 0 when the
-      // Gauss-Newton step lies inside the trust region, else |p| = delta.
-      double p = -jtf / jtj;
-      if (std::fabs(p) > 1.1 * delta) {
-        par = std::fabs(jtf) / delta - jtj;
-        p = -jtf / (jtj + par);
-      } else {
-        par = 0;
-      }
-      const double pnorm = std::fabs(p);
-      prob.Residuals(x + p, ft);
-      ++out.evaluations;
-      const double fnorm1 = Norm(ft);
-      const double actred = 0.1 * fnorm1 < fnorm ? 1 - (fnorm1 / fnorm) * (fnorm1 / fnorm) : -1;
-      const double temp1 = jnorm * pnorm / fnorm, temp2 = std::sqrt(par) * pnorm / fnorm;
-      const double prered = temp1 * temp1 + temp2 * temp2 / 0.5;
-      const double dirder = -(temp1 * temp1 + temp2 * temp2);
-      const double ratio = prered != 0 ? actred / prered : 0;
-      if (ratio <= 0.25) {
-        double temp = actred >= 0 ? 0.5 : 0.5 * dirder / (dirder + 0.5 * actred);
-        if (0.1 * fnorm1 >= fnorm || temp < 0.1) temp = 0.1;
-        delta = temp * std::min(delta, pnorm / 0.1);
-        par /= temp;
-      } else if (par == 0 || ratio >= 0.75) {
-        delta = pnorm / 0.5;
-        par *= 0.5;
-      }
-      bool accepted = false;
-      if (ratio >= 1e-4) {
-        x += p;
-        f.swap(ft);
-        fnorm = fnorm1;
-        accepted = true;
-      }
-      const double xnorm = std::fabs(x);
-      if ((std::fabs(actred) <= ftol && prered <= ftol && 0.5 * ratio <= 1) || delta <= xtol * xnorm || out.evaluations >= max_evals) {
-        stop = true;
-        break;
-      }
-      if (accepted) break;
-    }
-  }
-  out.shift = x;
+  out.shift = SolveShiftLm(prob, &out.evaluations);
   // The official code casts the shift to float32 and recomputes the focal from float32 terms.
   const float s32 = float(out.shift);
   double numd = 0, dend = 0;
@@ -129,6 +113,16 @@ FocalShift SolveFocalShift(const std::vector<float>& uv, const std::vector<float
   }
   out.shift = s32;
   out.focal = numd / dend;
+  return out;
+}
+
+FocalShift SolveShift(const std::vector<float>& uv, const std::vector<float>& xyz, float focal) {
+  FocalShift out;
+  out.focal = focal;
+  const Problem prob{uv, xyz, focal};
+  if (prob.m() == 0 || !(focal > 0)) return out;
+  // MoGe's solve_optimal_shift returns the shift as float32.
+  out.shift = float(SolveShiftLm(prob, &out.evaluations));
   return out;
 }
 

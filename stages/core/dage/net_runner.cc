@@ -9,6 +9,7 @@
 
 #include "base/error.h"
 #include "stages/core/dage/dage_model.h"
+#include "stages/core/dage/focal_shift.h"
 #include "stages/core/dage/preprocess.h"
 
 namespace dage::net {
@@ -71,7 +72,9 @@ NetRunResult RunDageNetwork(const std::vector<cv::Mat>& frames, const NetRunOpti
   const at::Tensor lr_u8 = StackU8(lr), hr_u8 = StackU8(hr);
   TensorDump dump;
   StageTimes times;
-  const DageOutputs out = model.Run(lr_u8, hr_u8, sz.hr_rows * sz.hr_cols, dump_path.empty() ? nullptr : &dump, on_frame, &times);
+  RunOptions run;
+  if (opt.known_fx_px > 0) run.known_focal = RelativeFocal(opt.known_fx_px, W, H);
+  const DageOutputs out = model.Run(lr_u8, hr_u8, sz.hr_rows * sz.hr_cols, dump_path.empty() ? nullptr : &dump, on_frame, &times, run);
 
   NetRunResult r;
   r.metric_scale = out.metric_scale;

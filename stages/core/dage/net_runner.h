@@ -16,6 +16,7 @@ struct NetRunOptions {
   int hr_tokens = 3600;      // HR token budget
   std::string device = "cpu";
   int threads = 0;           // 0 = libtorch's default
+  double known_fx_px = 0;    // > 0: the focal in pixels of the input frames; only the shift is solved
 };
 
 struct NetFrameResult {
