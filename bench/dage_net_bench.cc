@@ -2,7 +2,7 @@
 // seconds per frame of the LR stream, the HR stream (encoder + adapter) and the heads (neck,
 // points, mask), peak memory, and achieved GFLOP/s against a plain GEMM of the same shape.
 //   ./build/bench/dage_net_bench                                   (all four configurations)
-//   ./build/bench/dage_net_bench --benchmark_filter='Forward/4/1200'
+//   ./build/bench/dage_net_bench --benchmark_filter='Forward/4/1200/'   (default and reusing allocator)
 // Peak memory is the process's high-water mark, reset before each configuration
 // (/proc/self/clear_refs), so configurations may run in one process.
 #include <ATen/ATen.h>
@@ -12,10 +12,12 @@
 #include <chrono>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "stages/core/dage/dage_model.h"
 #include "stages/core/dage/preprocess.h"
+#include "stages/core/dage/reusing_allocator.h"
 
 using namespace dage::net;
 
@@ -79,13 +81,21 @@ DageModel& FullModel() {
 // 640x480 frames (the 7-Scenes size): LR 252x182, HR grid from the token budget.
 void BM_DageForward(benchmark::State& state) {
   const int N = int(state.range(0)), budget = int(state.range(1));
+  // range(2): 1 = the reusing allocator that `dage` installs (RunDageNetwork), 0 = libtorch's
+  // default allocator (the behaviour before it), side by side in one run.
+  const bool reuse = state.range(2) != 0;
   DageModel& m = FullModel();
   const StreamSizes sz = ComputeStreamSizes(640, 480, budget);
   at::Tensor lr = at::randint(0, 256, {N, sz.lr_height, sz.lr_width, 3}, at::kByte);
   at::Tensor hr = at::randint(0, 256, {N, sz.hr_height(), sz.hr_width(), 3}, at::kByte);
   ResetPeakRss();
   StageTimes t;
-  for (auto _ : state) m.Run(lr, hr, sz.hr_rows * sz.hr_cols, nullptr, {}, &t);
+  for (auto _ : state) {
+    std::optional<ScopedReusingAllocator> scope;
+    if (reuse) scope.emplace();
+    m.Run(lr, hr, sz.hr_rows * sz.hr_cols, nullptr, {}, &t);
+  }
+  state.counters["reusing_allocator"] = reuse;
   const double iters = double(state.iterations());
   const Flops f = EstimateFlops(m.config(), N, sz.lr_height / 14, sz.lr_width / 14, sz.hr_rows, sz.hr_cols);
   state.counters["s_per_frame_lr"] = t.lr_stream / iters / N;
@@ -99,7 +109,11 @@ void BM_DageForward(benchmark::State& state) {
   state.counters["GFLOPs_heads"] = f.heads * N / (t.heads / iters) / 1e9;
   state.counters["peak_rss_GiB"] = PeakRssGiB();
 }
-BENCHMARK(BM_DageForward)->Args({4, 1200})->Args({8, 1200})->Args({4, 3600})->Args({8, 3600})->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(BM_DageForward)
+    ->ArgsProduct({{4, 8}, {1200, 3600}, {0, 1}})
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 
 // The reference: one (M, 1024) x (1024, 4096) GEMM, the shape of the MLP's first layer, into a
 // preallocated output and allocating its output.

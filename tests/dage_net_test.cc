@@ -21,6 +21,7 @@
 #include "stages/core/dage/layers.h"
 #include "stages/core/dage/net_runner.h"
 #include "stages/core/dage/preprocess.h"
+#include "stages/core/dage/reusing_allocator.h"
 #include "tests/test_util.h"
 
 using namespace dage;
@@ -550,4 +551,25 @@ TEST(Converter, ConvertsACheckpointWrittenByTorch) {
   ASSERT_EQ(RunDage(cmd, &log), 0) << log;
   const auto dump = LoadAll(tmp / "dump.safetensors");
   EXPECT_TRUE(at::isfinite(dump.at("out.local_points_s4")).all().item<bool>());
+}
+
+// The allocator `dage` installs around the network: a freed large block is handed out again
+// (no fresh pages), small ones go to libtorch's own allocator, and results are unchanged (the
+// golden cases run through RunDageNetwork, which installs it).
+TEST(DageNet, ReusingAllocatorHandsFreedBlocksOutAgain) {
+  ScopedReusingAllocator scope;
+  const auto s0 = ScopedReusingAllocator::Stats();
+  void* first = nullptr;
+  {
+    at::Tensor a = at::empty({4 << 20}, at::kFloat);  // 16 MiB
+    first = a.data_ptr();
+    a.fill_(1.f);
+  }
+  at::Tensor b = at::empty({4 << 20}, at::kFloat);
+  EXPECT_EQ(b.data_ptr(), first);
+  const auto s1 = ScopedReusingAllocator::Stats();
+  EXPECT_EQ(s1.hits - s0.hits, 1u);
+  at::Tensor small = at::ones({16}, at::kFloat);  // below the cached size: not counted
+  EXPECT_EQ(ScopedReusingAllocator::Stats().misses, s1.misses);
+  EXPECT_EQ(small.sum().item<float>(), 16.f);
 }

@@ -10,6 +10,7 @@
 #include "base/error.h"
 #include "stages/core/dage/dage_model.h"
 #include "stages/core/dage/focal_shift.h"
+#include "stages/core/dage/reusing_allocator.h"
 #include "stages/core/dage/preprocess.h"
 
 namespace dage::net {
@@ -61,6 +62,8 @@ NetRunResult RunDageNetwork(const std::vector<cv::Mat>& frames, const NetRunOpti
   }
   const NetConfig cfg = LoadNetConfig(opt.config, opt.section);
   DageModel model(cfg, ParamStore::FromCheckpoint(opt.weights));
+  // Activations reuse mapped memory from block to block and frame to frame (no page faults).
+  ScopedReusingAllocator reuse;
 
   const int W = frames[0].cols, H = frames[0].rows;
   const StreamSizes sz = ComputeStreamSizes(W, H, opt.hr_tokens, cfg.lr_max_size, cfg.patch_size);
