@@ -131,7 +131,7 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
       if (!run.dry_run && ws.Status(name) != "skipped") {
         std::error_code ec;
         fs::remove_all(ws.Dir(name), ec);
-        ws.MarkSkipped(name, "", "not requested");
+        ws.MarkSkipped(name, "not requested");
       }
       out.status = "skipped";
       outcomes.push_back(out);

@@ -75,9 +75,7 @@ bool Workspace::IsUpToDate(const std::string& stage, const std::string& key) con
   if (!st.contains(stage)) return false;
   const auto& s = st.at(stage);
   if (s.value("key", "") != key) return false;
-  const std::string status = s.value("status", "");
-  if (status == "skipped") return true;
-  if (status != "done" || !s.contains("outputs")) return false;
+  if (s.value("status", "") != "done" || !s.contains("outputs")) return false;
   for (const auto& [rel, sum] : s.at("outputs").items()) {
     const std::string p = root_ + "/" + rel;
     std::error_code ec;  // a name the file system cannot even look up is simply not there
@@ -95,8 +93,8 @@ void Workspace::MarkDone(const std::string& stage, const std::string& key, const
   Save();
 }
 
-void Workspace::MarkSkipped(const std::string& stage, const std::string& key, const std::string& why) {
-  manifest_["stages"][stage] = {{"status", "skipped"}, {"key", key}, {"why", why}, {"version", DAGE_VERSION}, {"outputs", nlohmann::json::object()}};
+void Workspace::MarkSkipped(const std::string& stage, const std::string& why) {
+  manifest_["stages"][stage] = {{"status", "skipped"}, {"why", why}, {"version", DAGE_VERSION}, {"outputs", nlohmann::json::object()}};
   Save();
 }
 

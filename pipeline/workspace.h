@@ -27,7 +27,8 @@ class Workspace {
   // params: the stage's options; inputs: digests of the external inputs they name.
   void MarkDone(const std::string& stage, const std::string& key, const nlohmann::json& params, const nlohmann::json& inputs,
                 const std::vector<std::string>& outputs, double seconds = 0.0);
-  void MarkSkipped(const std::string& stage, const std::string& key, const std::string& why);
+  // A disabled stage: it has no key and no outputs.
+  void MarkSkipped(const std::string& stage, const std::string& why);
   void MarkFailed(const std::string& stage, const std::string& message);
   void Invalidate(const std::string& stage);
   // Digest of a stage's recorded output checksums ("" when the stage has not run).

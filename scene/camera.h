@@ -38,6 +38,16 @@ struct Intrinsics {
     return r;
   }
 
+  // This camera for w x h frames: rescaled when it states another width; a camera that states
+  // none (width 0, as --intrinsics fx,fy,cx,cy) is taken to be at that size already.
+  Intrinsics At(int w, int h) const {
+    if (width != 0 && width != w) return Rescaled(w, h);
+    Intrinsics r = *this;
+    r.width = w;
+    r.height = h;
+    return r;
+  }
+
   Eigen::Vector2d Project(const Eigen::Vector3d& x) const {
     return {fx * x.x() / x.z() + cx, fy * x.y() / x.z() + cy};
   }

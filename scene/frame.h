@@ -3,6 +3,7 @@
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace dage {
 
@@ -20,5 +21,12 @@ struct Frame {
     return 0.0;
   }
 };
+
+// True when ingest gave the frames more than one camera id (they do not share one camera).
+inline bool FramesHaveSeveralCameras(const std::vector<Frame>& frames) {
+  for (const auto& f : frames)
+    if (f.camera_id != frames.front().camera_id) return true;
+  return false;
+}
 
 }  // namespace dage

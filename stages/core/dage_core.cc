@@ -30,10 +30,7 @@ Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& 
   nopt.threads = WorkerThreads();
   std::optional<Intrinsics> known;
   if (known_intrinsics) {
-    known = (known_intrinsics->width == 0 || known_intrinsics->width == frames[0].width) ? *known_intrinsics
-                                                                                        : known_intrinsics->Rescaled(frames[0].width, frames[0].height);
-    known->width = frames[0].width;
-    known->height = frames[0].height;
+    known = known_intrinsics->At(frames[0].width, frames[0].height);
     nopt.known_fx_px = 0.5 * (known->fx + known->fy);
   }
   nopt.config = opt.config;

@@ -32,8 +32,7 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
   const int n = int(pred.frames.size());
   std::vector<uint32_t> image_id(n, 0);
   std::vector<Intrinsics> full(n);
-  bool frames_have_own_cameras = false;  // ingest gave frames their own cameras (--camera per-frame)
-  for (const auto& f : frames) frames_have_own_cameras |= f.camera_id != frames[0].camera_id;
+  const bool frames_have_own_cameras = FramesHaveSeveralCameras(frames);  // --camera per-frame
   // Cameras at the original resolution.
   for (int i = 0; i < n; ++i) {
     const auto& f = pred.frames[i];

@@ -18,8 +18,6 @@ namespace dage {
 namespace fs = std::filesystem;
 namespace {
 
-bool ValidPoint(const cv::Vec3f& p) { return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]) && p[2] > 0; }
-
 // Pixels kept by confidence, edge and mask tests.
 cv::Mat KeepMask(const FramePrediction& f, const FuseOptions& opt, const cv::Mat& user_mask) {
   const int H = f.points.rows, W = f.points.cols;
@@ -29,7 +27,7 @@ cv::Mat KeepMask(const FramePrediction& f, const FuseOptions& opt, const cv::Mat
     std::vector<float> c;
     for (int y = 0; y < H; ++y)
       for (int x = 0; x < W; ++x)
-        if (f.confidence.at<float>(y, x) > 0 && ValidPoint(f.points.at<cv::Vec3f>(y, x))) c.push_back(f.confidence.at<float>(y, x));
+        if (f.confidence.at<float>(y, x) > 0 && ValidMapPoint(f.points.at<cv::Vec3f>(y, x))) c.push_back(f.confidence.at<float>(y, x));
     if (!c.empty()) {
       const size_t k = std::min(c.size() - 1, size_t(opt.conf_percentile / 100.0 * c.size()));
       std::nth_element(c.begin(), c.begin() + k, c.end());
@@ -40,7 +38,7 @@ cv::Mat KeepMask(const FramePrediction& f, const FuseOptions& opt, const cv::Mat
     for (int x = 0; x < W; ++x) {
       const cv::Vec3f p = f.points.at<cv::Vec3f>(y, x);
       const float c = f.confidence.at<float>(y, x);
-      if (!ValidPoint(p) || !(c > 0) || c < thr) continue;
+      if (!ValidMapPoint(p) || !(c > 0) || c < thr) continue;
       if (!user_mask.empty() && user_mask.at<uchar>(y, x) == 0) continue;
       // Depth discontinuity: the second difference of inverse depth (zero on any plane, however
       // slanted) is large against the pixel's own inverse depth.
@@ -50,7 +48,7 @@ cv::Mat KeepMask(const FramePrediction& f, const FuseOptions& opt, const cv::Mat
         const int xa = x - o.first, ya = y - o.second, xb = x + o.first, yb = y + o.second;
         if (xa < 0 || ya < 0 || xb >= W || yb >= H) continue;
         const cv::Vec3f a = f.points.at<cv::Vec3f>(ya, xa), b = f.points.at<cv::Vec3f>(yb, xb);
-        if (!ValidPoint(a) || !ValidPoint(b)) { edge = true; continue; }
+        if (!ValidMapPoint(a) || !ValidMapPoint(b)) { edge = true; continue; }
         if (std::abs(1.f / a[2] + 1.f / b[2] - 2.f * inv) > opt.edge_rel_depth * inv) edge = true;
       }
       if (!edge) keep.at<uchar>(y, x) = 1;
@@ -63,7 +61,7 @@ Eigen::Vector3f PixelNormal(const cv::Mat& P, int x, int y) {
   const int W = P.cols, H = P.rows;
   const cv::Vec3f a = P.at<cv::Vec3f>(y, std::min(W - 1, x + 1)), b = P.at<cv::Vec3f>(y, std::max(0, x - 1));
   const cv::Vec3f c = P.at<cv::Vec3f>(std::min(H - 1, y + 1), x), d = P.at<cv::Vec3f>(std::max(0, y - 1), x);
-  if (!ValidPoint(a) || !ValidPoint(b) || !ValidPoint(c) || !ValidPoint(d)) return Eigen::Vector3f::Zero();
+  if (!ValidMapPoint(a) || !ValidMapPoint(b) || !ValidMapPoint(c) || !ValidMapPoint(d)) return Eigen::Vector3f::Zero();
   const Eigen::Vector3f dx(a[0] - b[0], a[1] - b[1], a[2] - b[2]), dy(c[0] - d[0], c[1] - d[1], c[2] - d[2]);
   Eigen::Vector3f n = dx.cross(dy);
   if (n.norm() < 1e-12f) return Eigen::Vector3f::Zero();
@@ -95,7 +93,7 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
     }
     keep[i] = KeepMask(f, opt, um);
     for (int y = 0; y < f.points.rows; ++y)
-      for (int x = 0; x < f.points.cols; ++x) rep.input_points += ValidPoint(f.points.at<cv::Vec3f>(y, x)) && f.confidence.at<float>(y, x) > 0;
+      for (int x = 0; x < f.points.cols; ++x) rep.input_points += ValidMapPoint(f.points.at<cv::Vec3f>(y, x)) && f.confidence.at<float>(y, x) > 0;
     if (i < int(frames.size()) && !frames[i].image.empty()) cv::resize(frames[i].image, colours[i], f.points.size(), 0, 0, cv::INTER_AREA);
   }
   // Neighbours for the consistency test: frames with the closest centres and similar view directions.

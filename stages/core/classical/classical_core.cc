@@ -47,14 +47,11 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     c.f = opt.default_focal_factor * std::max(f.width, f.height);
     return c;
   };
-  // Frames share a camera when ingest gave them one camera id.
-  bool per_frame_camera = false;
-  for (const auto& f : frames) per_frame_camera |= f.camera_id != frames[0].camera_id;
+  const bool per_frame_camera = FramesHaveSeveralCameras(frames);
   if (known_intrinsics && per_frame_camera)
     Fail("--intrinsics", "gives one fixed camera, but the frames have several (--camera per-frame)", "drop one of them");
   if (known_intrinsics) {
-    const Intrinsics in = (known_intrinsics->width == 0 || known_intrinsics->width == frames[0].width) ? *known_intrinsics
-                                                                          : known_intrinsics->Rescaled(frames[0].width, frames[0].height);
+    const Intrinsics in = known_intrinsics->At(frames[0].width, frames[0].height);
     SfmCamera c;
     c.f = 0.5 * (in.fx + in.fy);
     c.cx = in.cx;

@@ -30,8 +30,8 @@ struct SparseSeed {
   float depth;
 };
 
-// PatchMatch propagation over one reference frame (the cost is PatchCost's). The photometric pass starts from random planes (plus the
-// sparse points the frame sees); the geometric pass (COLMAP's geom_consistency) starts from the
+// PatchMatch propagation over one reference frame (the cost is PatchCost's). The photometric
+// pass starts from random planes (plus the sparse points the frame sees); the geometric pass (COLMAP's geom_consistency) starts from the
 // frame's photometric map and adds, per source, the forward-backward reprojection error through
 // that source's photometric depth map, so independent errors of single views cannot agree.
 class PatchMatcher {
