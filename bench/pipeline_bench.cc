@@ -9,12 +9,15 @@
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <cstdlib>
 #include <random>
+#include <spdlog/spdlog.h>
 
 #include "datasets/loaders.h"
 #include "datasets/synthetic_scene.h"
 #include "stages/core/classical/classical_core.h"
 #include "stages/core/classical/patch_match.h"
+#include "stages/eval/metrics.h"
 #include "stages/fuse/fuse.h"
 #include "stages/mesh/mesh.h"
 
@@ -76,28 +79,146 @@ static void BM_ClassicalSparseTemple(benchmark::State& state) {
 }
 BENCHMARK(BM_ClassicalSparseTemple)->Unit(benchmark::kSecond)->Iterations(1);
 
-// PatchMatch stereo per 640x480 frame (ground-truth poses, 8 frames).
-static void BM_PatchMatchPerFrame(benchmark::State& state) {
-  const auto& sc = Scene();
-  const auto frames = Frames(sc.images);
+// PatchMatch stereo per 640x480 frame with ground-truth poses and intrinsics, and its depth
+// accuracy against the ground-truth depth (median-scaled AbsRel over the pixels both have;
+// coverage = share of ground-truth-valid pixels with a depth). Arg 0: the synthetic scene
+// (8 frames); Arg 1: 8 frames of 7-Scenes (every 4th, needs ../shared/datasets).
+namespace {
+struct PatchMatchCase {
+  std::vector<Frame> frames;
   Prediction base;
-  for (size_t i = 0; i < sc.images.size(); ++i) {
+  std::vector<cv::Mat> gt_depth;
+};
+
+// 300 sparse points per frame from the ground-truth depth, one observation each (what SfM gives
+// PatchMatch: a depth range and seeds; source views are then picked by camera proximity).
+void AddSparsePointsFromDepth(PatchMatchCase& c, std::mt19937& rng) {
+  for (size_t i = 0; i < c.gt_depth.size(); ++i) {
+    const cv::Mat& d = c.gt_depth[i];
+    const Intrinsics k = c.base.frames[i].intrinsics.At(d.cols, d.rows);
+    for (int n = 0; n < 300; ++n) {
+      const int x = int(rng() % unsigned(d.cols)), y = int(rng() % unsigned(d.rows));
+      const float z = d.at<float>(y, x);
+      if (!(z > 0)) continue;
+      const Eigen::Vector3d xc((x - k.cx) / k.fx * z, (y - k.cy) / k.fy * z, z);
+      SparsePoint sp;
+      sp.xyz = c.base.frames[i].pose.R * xc + c.base.frames[i].pose.t;
+      sp.track.push_back({int(i), -1});
+      c.base.sparse.points.push_back(sp);
+    }
+  }
+}
+
+PatchMatchCase MakePatchMatchCase(int which) {
+  PatchMatchCase c;
+  std::vector<cv::Mat> images;
+  std::vector<Pose> poses;
+  std::vector<Intrinsics> intr;
+  if (which == 0) {
+    const auto& sc = Scene();
+    images = sc.images;
+    poses = sc.poses;
+    intr.assign(images.size(), sc.intrinsics);
+    c.gt_depth = sc.depth;
+  } else {
+    SelectOptions sel;
+    sel.every = 4;
+    sel.last = 28;
+    const GroundTruth gt = Load7Scenes(std::string(DAGE_BENCH_SHARED_DIR) + "/datasets/7scenes-seq", sel);
+    for (size_t i = 0; i < gt.size(); ++i) {
+      cv::Mat bgr = cv::imread(gt.image_paths[i], cv::IMREAD_COLOR), rgb;
+      cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+      images.push_back(rgb);
+    }
+    poses = gt.poses;
+    intr = gt.intrinsics;
+    c.gt_depth = gt.depth;
+  }
+  c.frames = Frames(images);
+  for (size_t i = 0; i < images.size(); ++i) {
     FramePrediction f;
-    f.name = frames[i].name;
+    f.name = c.frames[i].name;
     f.registered = true;
-    f.intrinsics = sc.intrinsics;
-    f.pose = sc.poses[i];
-    base.frames.push_back(f);
+    f.intrinsics = intr[i];
+    f.pose = poses[i];
+    c.base.frames.push_back(f);
   }
+  std::mt19937 rng(3);
+  AddSparsePointsFromDepth(c, rng);
+  return c;
+}
+}  // namespace
+
+static void BM_PatchMatchPerFrame(benchmark::State& state) {
+  const int which = int(state.range(0));
+  if (which == 1 && !std::filesystem::exists(std::string(DAGE_BENCH_SHARED_DIR) + "/datasets/7scenes-seq")) {
+    state.SkipWithError("../shared/datasets/7scenes-seq is absent");
+    return;
+  }
+  const PatchMatchCase c = MakePatchMatchCase(which);
   PatchMatchOptions opt;
+  Prediction p;
   for (auto _ : state) {
-    Prediction p = base;
-    RunPatchMatch(frames, opt, p);
+    p = c.base;
+    RunPatchMatch(c.frames, opt, p);
   }
-  state.counters["seconds_per_frame"] = benchmark::Counter(double(sc.images.size()), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  std::vector<cv::Mat> pred, gt;
+  for (size_t i = 0; i < p.frames.size(); ++i) {
+    cv::Mat z(p.frames[i].points.size(), CV_32F);
+    cv::extractChannel(p.frames[i].points, z, 2);
+    cv::Mat g = c.gt_depth[i];
+    if (g.size() != z.size()) cv::resize(g, g, z.size(), 0, 0, cv::INTER_NEAREST);
+    pred.push_back(z);
+    gt.push_back(g);
+  }
+  const DepthMetrics m = EvaluateDepth(pred, gt, false, 1.25);
+  state.counters["seconds_per_frame"] = benchmark::Counter(double(c.frames.size()), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  state.counters["abs_rel"] = m.abs_rel;
+  state.counters["coverage"] = m.coverage;
   state.counters["peak_rss_GiB"] = PeakRssGiB();
 }
-BENCHMARK(BM_PatchMatchPerFrame)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_PatchMatchPerFrame)->Arg(0)->Arg(1)->Unit(benchmark::kSecond)->Iterations(1);
+
+// PatchMatch with and without a depth prior (synthetic scene, 8 frames; Arg 0: prior off/on,
+// Arg 1: photometric iterations at the coarsest level). The prior is the ground-truth depth with
+// 10 % multiplicative Gaussian noise per pixel, times a random global scale; the sparse points
+// (from the ground truth, as SfM would give) align it and seed both runs alike.
+#ifdef DAGE_PATCH_MATCH_DEPTH_PRIORS  // absent before priors existed (bench/side_by_side.sh)
+static void BM_PatchMatchPrior(benchmark::State& state) {
+  const bool with_prior = state.range(0) != 0;
+  PatchMatchCase c = MakePatchMatchCase(0);
+  const auto& sc = Scene();
+  std::mt19937 rng(7);
+  std::normal_distribution<float> noise(0.f, 0.1f);
+  std::uniform_real_distribution<float> global(0.2f, 5.f);
+  const float prior_scale = global(rng);
+  std::vector<cv::Mat> priors;
+  for (size_t i = 0; i < sc.depth.size(); ++i) {
+    cv::Mat d = sc.depth[i].clone();
+    for (int y = 0; y < d.rows; ++y)
+      for (int x = 0; x < d.cols; ++x) d.at<float>(y, x) *= prior_scale * std::clamp(1.f + noise(rng), 0.5f, 1.5f);
+    priors.push_back(d);
+  }
+  PatchMatchOptions opt;
+  opt.iterations = int(state.range(1));
+  Prediction p;
+  for (auto _ : state) {
+    p = c.base;
+    RunPatchMatch(c.frames, opt, p, with_prior ? priors : std::vector<cv::Mat>{});
+  }
+  std::vector<cv::Mat> pred;
+  for (const auto& f : p.frames) {
+    cv::Mat z;
+    cv::extractChannel(f.points, z, 2);
+    pred.push_back(z);
+  }
+  const DepthMetrics m = EvaluateDepth(pred, c.gt_depth, false, 1.25);
+  state.counters["seconds_per_frame"] = benchmark::Counter(double(c.frames.size()), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  state.counters["abs_rel"] = m.abs_rel;
+  state.counters["coverage"] = m.coverage;
+}
+BENCHMARK(BM_PatchMatchPrior)->ArgsProduct({{0, 1}, {1, 2, 4}})->Unit(benchmark::kSecond)->Iterations(1);
+#endif
 
 // Fuse + Poisson mesh on N million input points (synthetic pointmaps, replicated frames).
 static void BM_FuseMesh(benchmark::State& state) {
@@ -147,4 +268,12 @@ static void BM_FuseMesh(benchmark::State& state) {
 }
 BENCHMARK(BM_FuseMesh)->Arg(1)->Arg(3)->Arg(10)->Unit(benchmark::kSecond)->Iterations(1);
 
-BENCHMARK_MAIN();
+// DAGE_BENCH_LOG=debug prints the stages' own timing lines (PatchMatch's per-pass seconds).
+int main(int argc, char** argv) {
+  if (const char* level = std::getenv("DAGE_BENCH_LOG")) spdlog::set_level(spdlog::level::from_str(level));
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -33,6 +33,8 @@ const std::vector<OptionAlias>& OptionAliases() {
       {"--mvs-iterations", "PatchMatch.iterations", ""},
       {"--mvs-speckle", "PatchMatch.speckle_max_area_px", ""},
       {"--mvs-geom-iterations", "PatchMatch.geom_iterations", ""},
+      {"--mvs-levels", "PatchMatch.coarse_levels", ""},
+      {"--depth-prior", "PatchMatch.depth_prior", ""},
       {"--weights", "Dage.weights", ""},
       {"--config", "Dage.config", ""},
       {"--section", "Dage.section", ""},

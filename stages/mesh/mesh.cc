@@ -156,6 +156,20 @@ void CanonicalOrder(TriangleMesh& m) {
   m = std::move(out);
 }
 
+
+// At most max_points points (0: all) by voxel-grid averaging, the voxel grown until it fits
+// (on a surface the count falls with the voxel's area).
+PointCloud ThinForPoisson(const PointCloud& cloud, double spacing, int max_points) {
+  if (max_points <= 0 || cloud.size() <= size_t(max_points)) return cloud;
+  double voxel = spacing * std::sqrt(double(cloud.size()) / max_points);
+  PointCloud thin = VoxelDownsample(cloud, voxel);
+  while (thin.size() > size_t(max_points)) {
+    voxel *= 1.15;
+    thin = VoxelDownsample(cloud, voxel);
+  }
+  return thin;
+}
+
 }  // namespace
 
 TriangleMesh ReconstructSurface(const PointCloud& cloud_in, const MeshOptions& opt, MeshReport* report) {
@@ -172,11 +186,17 @@ TriangleMesh ReconstructSurface(const PointCloud& cloud_in, const MeshOptions& o
   rep.spacing = spacing;
   TriangleMesh raw;
   if (opt.method == "poisson") {
+    // CGAL's Poisson solve grows with the number of input points, while the output's resolution
+    // is set by the spacing passed to it: a dense cloud is thinned on a voxel grid first, and the
+    // mesher keeps the original spacing, so the triangles are as fine as without thinning.
+    const PointCloud thin = ThinForPoisson(cloud, spacing, opt.poisson_max_points);
+    if (thin.size() < cloud.size()) spdlog::debug("mesh: Poisson input thinned from {} to {} points", cloud.size(), thin.size());
     std::vector<PointNormal> pts;
-    pts.reserve(cloud.size());
-    for (size_t i = 0; i < cloud.size(); ++i) {
-      const auto& p = cloud.points[i];
-      const auto& nrm = cloud.normals[i];
+    pts.reserve(thin.size());
+    for (size_t i = 0; i < thin.size(); ++i) {
+      const auto& p = thin.points[i];
+      Eigen::Vector3f nrm = thin.normals[i];
+      if (nrm.norm() > 0) nrm.normalize();
       pts.emplace_back(Point3(p.x(), p.y(), p.z()), Vector3(nrm.x(), nrm.y(), nrm.z()));
     }
     SurfaceMesh sm;

@@ -12,6 +12,7 @@
 #include "stages/core/classical/features.h"
 #include "stages/core/classical/incremental_mapper.h"
 #include "stages/core/classical/matching.h"
+#include "stages/core/classical/depth_prior.h"
 #include "stages/core/classical/patch_match.h"
 
 namespace dage {
@@ -153,7 +154,10 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     sp.rgb = {uint8_t(col[0]), uint8_t(col[1]), uint8_t(col[2])};
     pred.sparse.points.push_back(std::move(sp));
   }
-  if (opt.dense) RunPatchMatch(frames, opt.mvs, pred);
+  if (opt.dense) {
+    const std::vector<cv::Mat> priors = opt.mvs.depth_prior.empty() ? std::vector<cv::Mat>{} : LoadDepthPriors(opt.mvs.depth_prior, frames);
+    RunPatchMatch(frames, opt.mvs, pred, priors);
+  }
   const auto t2 = std::chrono::steady_clock::now();
   if (report) {
     report->registered = mrep.registered;

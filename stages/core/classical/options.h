@@ -81,7 +81,9 @@ struct PatchMatchOptions {
   int window_radius = 5;
   int window_step = 2;
   int iterations = 4;
-  int geom_iterations = 2;
+  int coarse_levels = 1;
+  int fine_iterations = 1;
+  int geom_iterations = 1;
   double geom_weight = 0.3;
   double geom_max_cost_px = 3.0;
   double sigma_color = 0.2;
@@ -95,13 +97,17 @@ struct PatchMatchOptions {
   int speckle_max_area_px = 100;
   double speckle_rel_depth = 0.05;
   uint32_t seed = 1;
+  std::string depth_prior;
+  double prior_range_factor = 1.5;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(scale, "fraction", "Depth-map resolution as a fraction of the input");
     DAGE_OPTION(max_side, "px", "The depth map's long side is capped at this");
     DAGE_OPTION(num_sources, "count", "Source views per reference frame");
     DAGE_OPTION(window_radius, "px", "NCC window half size");
     DAGE_OPTION(window_step, "px", "NCC window sampling step");
-    DAGE_OPTION(iterations, "count", "Red-black propagation iterations of the photometric pass");
+    DAGE_OPTION(iterations, "count", "Red-black propagation iterations of the photometric pass at the coarsest level");
+    DAGE_OPTION(coarse_levels, "count", "Half-resolution levels solved first, each initialising the next finer one (0: single scale)");
+    DAGE_OPTION(fine_iterations, "count", "Photometric iterations at every level above the coarsest");
     DAGE_OPTION(geom_iterations, "count", "Iterations of the geometric pass, which re-optimises every map against its sources' photometric maps (0: off)");
     DAGE_OPTION(geom_weight, "1/px", "Geometric pass: cost per pixel of forward-backward reprojection error");
     DAGE_OPTION(geom_max_cost_px, "px", "Geometric pass: the reprojection error is capped at this");
@@ -114,6 +120,8 @@ struct PatchMatchOptions {
     DAGE_OPTION(geom_max_rel_depth, "fraction", "Consistency vote: relative depth difference");
     DAGE_OPTION(geom_min_consistent, "count", "Other views that must agree for a pixel to stay");
     DAGE_OPTION(speckle_max_area_px, "px", "Connected regions smaller than this are dropped (at 640x480, scaled with the map area; 0: off)");
+    DAGE_OPTION(depth_prior, "path", "Folder of per-frame depth or pointmap priors <frame stem>.npy in any scale (aligned to the sparse points): PatchMatch starts from them");
+    DAGE_OPTION(prior_range_factor, "", "With a depth prior: the depth range is the prior's 1st-99th percentile widened by this factor each way");
     DAGE_OPTION(speckle_rel_depth, "fraction", "Neighbours belong to one speckle region when depths differ less than this");
     DAGE_OPTION(seed, "", "Random initialisation seed (results are deterministic)");
   }

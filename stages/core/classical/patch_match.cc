@@ -4,11 +4,13 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <map>
 #include <opencv2/imgproc.hpp>
 
+#include "base/error.h"
 #include "base/progress.h"
 #include "stages/core/classical/patch_match_cost.h"
 #include "stages/core/classical/patch_match_internal.h"
@@ -44,8 +46,10 @@ class PatchMatcher {
     Kinv_ = rv.Kinv.cast<float>();
   }
 
-  // Photometric pass.
-  DepthNormalMap Run(const std::vector<SparseSeed>& seeds) {
+  // Photometric pass. Starts from init's planes when given (the coarser level's result,
+  // upsampled to this resolution), else from random planes plus the sparse points the frame sees;
+  // refinement ranges start at step first_step (they continue across levels).
+  DepthNormalMap Run(const std::vector<SparseSeed>& seeds, const DepthNormalMap* init, int iterations, int first_step) {
     geometric_ = false;
     cost_model_.SetGeometric(false);
     const size_t N = size_t(W_) * H_;
@@ -55,12 +59,17 @@ class PatchMatcher {
       for (int x = 0; x < W_; ++x) {
         const size_t i = size_t(y) * W_ + x;
         float n[3];
-        RandomHypothesis(x, y, 0, depth_[i], n);
+        if (init && init->depth[i] > 0) {
+          depth_[i] = init->depth[i];
+          std::copy(&init->normal[3 * i], &init->normal[3 * i] + 3, n);
+        } else {
+          RandomHypothesis(x, y, 0, depth_[i], n);
+        }
         std::copy(n, n + 3, &normal_[3 * i]);
         cost_[i] = cost_model_.Cost(x, y, depth_[i], n, &photo_[i], 2.f);
       }
     // Sparse points: a fronto-parallel plane at the point's depth, kept where it scores better
-    // than the random start; propagation spreads it to its neighbours.
+    // than the start; propagation spreads it to its neighbours.
     for (const auto& sd : seeds) {
       if (sd.x < 0 || sd.y < 0 || sd.x >= W_ || sd.y >= H_ || !(sd.depth > 0)) continue;
       const size_t i = size_t(sd.y) * W_ + sd.x;
@@ -68,13 +77,15 @@ class PatchMatcher {
       FaceCamera(sd.x, sd.y, n);
       Try(sd.x, sd.y, i, sd.depth, n);
     }
-    for (int it = 0; it < o_.iterations; ++it) Iterate(it, it);
-    return Result();
+    explore_ = init == nullptr;
+    for (int it = 0; it < iterations; ++it) Iterate(it, first_step + it);
+    return Result(false);
   }
 
   // Geometric pass from the reference frame's photometric map; the sources must carry theirs.
-  DepthNormalMap RunGeometric(const DepthNormalMap& init) {
+  DepthNormalMap RunGeometric(const DepthNormalMap& init, int first_step) {
     geometric_ = true;
+    explore_ = false;
     cost_model_.SetGeometric(true);
     const size_t N = size_t(W_) * H_;
     Allocate(N);
@@ -83,8 +94,8 @@ class PatchMatcher {
       for (int x = 0; x < W_; ++x) {
         const size_t i = size_t(y) * W_ + x;
         float n[3];
-        if (init.depth[i] > 0) {
-          depth_[i] = init.depth[i];
+        if (init.depth[i] != 0) {
+          depth_[i] = std::abs(init.depth[i]);
           std::copy(&init.normal[3 * i], &init.normal[3 * i] + 3, n);
         } else {
           RandomHypothesis(x, y, 0, depth_[i], n);
@@ -92,9 +103,8 @@ class PatchMatcher {
         std::copy(n, n + 3, &normal_[3 * i]);
         cost_[i] = cost_model_.Cost(x, y, depth_[i], n, &photo_[i], 1e9f);
       }
-    // Refinement ranges continue from where the photometric pass left off.
-    for (int it = 0; it < o_.geom_iterations; ++it) Iterate(it, o_.iterations + it);
-    return Result();
+    for (int it = 0; it < o_.geom_iterations; ++it) Iterate(it, first_step + it);
+    return Result(true);
   }
 
  private:
@@ -114,18 +124,30 @@ class PatchMatcher {
     }
   }
 
-  DepthNormalMap Result() const {
+  // The maps; with filter, pixels whose photometric cost is above the threshold or whose window
+  // is textureless get depth 0 (what the geometric pass and the vote read). Unfiltered maps
+  // initialise the next finer level.
+  DepthNormalMap Result(bool filter) const {
     DepthNormalMap m;
     m.width = W_;
     m.height = H_;
     m.depth = depth_;
     m.normal = normal_;
     m.cost = photo_;  // the photometric part: what the cost threshold and confidence use
-    for (size_t i = 0; i < depth_.size(); ++i)
-      if (photo_[i] > o_.ncc_cost_max || cost_model_.Textureless(i)) m.depth[i] = 0.f;
+    if (filter) FilterByCost(m);
     return m;
   }
 
+ public:
+  // keep_rejected: a rejected pixel's depth is negated instead of zeroed. Readers of source
+  // maps take only positive depths; the geometric pass of the same frame restarts from it (the
+  // geometric cost may confirm what the photometric one alone could not).
+  void FilterByCost(DepthNormalMap& m, bool keep_rejected = false) const {
+    for (size_t i = 0; i < m.depth.size(); ++i)
+      if (m.cost[i] > o_.ncc_cost_max || cost_model_.Textureless(i)) m.depth[i] = keep_rejected ? -std::abs(m.depth[i]) : 0.f;
+  }
+
+ private:
   void RandomHypothesis(int x, int y, uint32_t salt, float& d, float n[3]) const {
     const uint32_t pix = uint32_t(y) * uint32_t(W_) + uint32_t(x);
     const float u = Uniform01(seed_, pix, salt * 4 + 0);
@@ -183,6 +205,20 @@ class PatchMatcher {
   void Update(int x, int y, int it, int refinement_step) {
     const size_t i = size_t(y) * W_ + x;
     static const int nb[8][2] = {{-1, 0}, {1, 0}, {0, -1}, {0, 1}, {-5, 0}, {5, 0}, {0, -5}, {0, 5}};
+    // Planes already scored at this pixel in this update (its own first): neighbours often
+    // offer the same plane (a region that has converged), and scoring it again changes nothing.
+    float tried[9][4];
+    int num_tried = 0;
+    auto seen = [&](float d, const float n[3]) {
+      for (int t = 0; t < num_tried; ++t)
+        if (n[0] == tried[t][0] && n[1] == tried[t][1] && n[2] == tried[t][2] && std::abs(d - tried[t][3]) <= 1e-5f * tried[t][3]) return true;
+      return false;
+    };
+    auto remember = [&](float d, const float n[3]) {
+      tried[num_tried][0] = n[0]; tried[num_tried][1] = n[1]; tried[num_tried][2] = n[2]; tried[num_tried][3] = d;
+      ++num_tried;
+    };
+    remember(depth_[i], &normal_[3 * i]);
     for (const auto& o : nb) {
       const int xj = x + o[0], yj = y + o[1];
       if (xj < 0 || yj < 0 || xj >= W_ || yj >= H_) continue;
@@ -191,10 +227,8 @@ class PatchMatcher {
       const float d = PlaneDepthAt(x, y, j, xj, yj);
       if (d < dmin_ * 0.5f || d > dmax_ * 2.f) continue;
       float n[3] = {normal_[3 * j], normal_[3 * j + 1], normal_[3 * j + 2]};
-      // Once a plane has spread, most neighbours offer this pixel's own hypothesis again:
-      // scoring it twice changes nothing (and costs a full evaluation).
-      if (n[0] == normal_[3 * i] && n[1] == normal_[3 * i + 1] && n[2] == normal_[3 * i + 2] && std::abs(d - depth_[i]) <= 1e-5f * depth_[i])
-        continue;
+      if (seen(d, n)) continue;
+      remember(d, n);
       Try(x, y, i, d, n);
     }
     // Random refinement with a range that shrinks every iteration.
@@ -213,7 +247,7 @@ class PatchMatcher {
     float n_keep[3] = {n_cur[0], n_cur[1], n_cur[2]};
     Try(x, y, i, d_pert, n_keep);
     Try(x, y, i, depth_[i], n_pert);
-    if (it == 0 && !geometric_) {
+    if (it == 0 && explore_) {
       float d_new, n_new[3];
       RandomHypothesis(x, y, salt + 50, d_new, n_new);
       Try(x, y, i, d_new, n_new);
@@ -228,33 +262,68 @@ class PatchMatcher {
   int W_ = 0, H_ = 0;
   Eigen::Matrix3f Kinv_;
   bool geometric_ = false;
+  bool explore_ = true;  // a fresh random plane per pixel in the first iteration
   std::vector<float> depth_, normal_, cost_, photo_;
 };
 
+// A coarser level's planes at this level's pixels: each pixel takes the plane of the coarse pixel
+// it lies in, with its depth re-intersected along its own ray (planes are resolution-free in
+// camera space).
+DepthNormalMap UpsamplePlanes(const DepthNormalMap& coarse, const Intrinsics& kc, const Intrinsics& kf) {
+  DepthNormalMap fine;
+  fine.width = kf.width;
+  fine.height = kf.height;
+  fine.depth.assign(size_t(kf.width) * kf.height, 0.f);
+  fine.normal.assign(3 * fine.depth.size(), 0.f);
+  fine.cost.assign(fine.depth.size(), 2.f);
+  const double sx = double(coarse.width) / kf.width, sy = double(coarse.height) / kf.height;
+  for (int y = 0; y < kf.height; ++y)
+    for (int x = 0; x < kf.width; ++x) {
+      const int xc = std::min(coarse.width - 1, int((x + 0.5) * sx)), yc = std::min(coarse.height - 1, int((y + 0.5) * sy));
+      const size_t j = size_t(yc) * coarse.width + xc, i = size_t(y) * kf.width + x;
+      const float dc = coarse.depth[j];
+      if (!(dc > 0)) continue;
+      const float* n = &coarse.normal[3 * j];
+      const float q = dc * float(n[0] * (xc - kc.cx) / kc.fx + n[1] * (yc - kc.cy) / kc.fy + n[2]);
+      const float den = float(n[0] * (x - kf.cx) / kf.fx + n[1] * (y - kf.cy) / kf.fy + n[2]);
+      const float d = std::abs(den) > 1e-6f ? q / den : dc;
+      fine.depth[i] = d > 0.5f * dc && d < 2.f * dc ? d : dc;
+      std::copy(n, n + 3, &fine.normal[3 * i]);
+    }
+  return fine;
+}
+
 }  // namespace
 
-void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred) {
+void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred, const std::vector<cv::Mat>& depth_priors) {
   const int n = int(frames.size());
-  std::vector<GrayImage> gray(n);
-  std::vector<Intrinsics> intr(n);
+  // Level 0 is the working resolution (scale, max_side); level l halves level l-1. The coarsest
+  // level is solved from random planes, every finer one starts from the level below.
+  const int levels = 1 + std::max(0, opt.coarse_levels);
+  std::vector<std::vector<GrayImage>> gray(levels, std::vector<GrayImage>(n));
+  std::vector<std::vector<Intrinsics>> intr(levels, std::vector<Intrinsics>(n));
   for (int i = 0; i < n; ++i) {
     if (!pred.frames[i].registered) continue;
     const Intrinsics& full = pred.frames[i].intrinsics;
     double s = opt.scale;
     const int side = std::max(full.width, full.height);
     if (side * s > opt.max_side) s = double(opt.max_side) / side;
-    const int w = std::max(8, int(std::lround(full.width * s))), h = std::max(8, int(std::lround(full.height * s)));
-    intr[i] = full.Rescaled(w, h);
+    int w = std::max(8, int(std::lround(full.width * s))), h = std::max(8, int(std::lround(full.height * s)));
     cv::Mat g, gf;
     cv::cvtColor(frames[i].image, g, cv::COLOR_RGB2GRAY);
-    if (g.cols != w || g.rows != h) cv::resize(g, g, cv::Size(w, h), 0, 0, cv::INTER_AREA);
     g.convertTo(gf, CV_32F, 1.0 / 255.0);
-    gray[i].w = w;
-    gray[i].h = h;
-    gray[i].px.assign(gf.begin<float>(), gf.end<float>());
+    for (int l = 0; l < levels; ++l) {
+      if (l > 0) {
+        w = std::max(8, (w + 1) / 2);
+        h = std::max(8, (h + 1) / 2);
+      }
+      intr[l][i] = full.Rescaled(w, h);
+      if (gf.cols != w || gf.rows != h) cv::resize(gf, gf, cv::Size(w, h), 0, 0, cv::INTER_AREA);
+      gray[l][i] = GrayImage::FromMat(gf.ptr<float>(), w, h);
+    }
   }
   // Per reference frame: sources, depth range (from the sparse points it sees; fallback: source
-  // baselines) and the sparse points as seeds.
+  // baselines) and the sparse points as seeds (pixel coordinates at level 0).
   struct RefSetup {
     std::vector<int> srcs;
     float dmin = 0, dmax = 0;
@@ -269,7 +338,7 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
       spdlog::warn("mvs: frame '{}' has no source frames; no depth", pred.frames[r].name);
       continue;
     }
-    const View rv = MakeView(pred.frames[r], intr[r]);
+    const View rv = MakeView(pred.frames[r], intr[0][r]);
     std::vector<float> z;
     for (const auto& sp : pred.sparse.points)
       for (const auto& te : sp.track)
@@ -290,11 +359,94 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
       su.dmax = base * 50.f;
     }
   }
-  auto make_matcher = [&](int r, const std::vector<DepthNormalMap>* source_maps) {
-    const View rv = MakeView(pred.frames[r], intr[r]);
+  // Depth priors: resampled to level 0, scaled to the sparse points (per frame when it sees
+  // enough of them, else one scale for all), and the depth range narrowed around them.
+  std::vector<cv::Mat> prior(n);
+  if (!depth_priors.empty()) {
+    std::vector<std::vector<double>> ratios(n);
+    std::vector<double> all;
+    for (int r = 0; r < n; ++r) {
+      if (!pred.frames[r].registered || size_t(r) >= depth_priors.size() || depth_priors[r].empty() || setup[r].srcs.empty()) continue;
+      cv::resize(depth_priors[r], prior[r], cv::Size(intr[0][r].width, intr[0][r].height), 0, 0, cv::INTER_NEAREST);
+      for (const auto& sd : setup[r].seeds) {
+        if (sd.x < 0 || sd.y < 0 || sd.x >= prior[r].cols || sd.y >= prior[r].rows) continue;
+        const float d = prior[r].at<float>(sd.y, sd.x);
+        if (d > 0) ratios[r].push_back(sd.depth / d);
+      }
+      all.insert(all.end(), ratios[r].begin(), ratios[r].end());
+    }
+    auto median = [](std::vector<double> v) {
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      return v[v.size() / 2];
+    };
+    if (all.empty())
+      Fail(opt.depth_prior, "no sparse point falls on a known depth of the priors, so their scale cannot be aligned",
+           "check that the prior files belong to these frames");
+    const double global = median(all);
+    for (int r = 0; r < n; ++r) {
+      if (prior[r].empty()) continue;
+      prior[r] *= ratios[r].size() >= 20 ? median(ratios[r]) : global;
+      std::vector<float> z;
+      for (int y = 0; y < prior[r].rows; ++y)
+        for (int x = 0; x < prior[r].cols; ++x)
+          if (prior[r].at<float>(y, x) > 0) z.push_back(prior[r].at<float>(y, x));
+      if (z.size() < 100) continue;
+      std::sort(z.begin(), z.end());
+      setup[r].dmin = std::max(1e-6f, float(z[z.size() / 100] / opt.prior_range_factor));
+      setup[r].dmax = float(z[z.size() - 1 - z.size() / 100] * opt.prior_range_factor);
+    }
+  }
+  // A prior as the coarsest level's start. Its per-pixel noise is cut first (a 5x5 median, then
+  // averaging down to the level over known pixels only); planes follow its local slope where it
+  // is smooth and face the camera across depth jumps.
+  auto prior_planes = [&](int l, int r) {
+    DepthNormalMap m;
+    if (prior[r].empty()) return m;
+    const Intrinsics& k = intr[l][r];
+    cv::Mat med, known, d, weight;
+    cv::medianBlur(prior[r], med, 5);
+    known = cv::Mat(med > 0);
+    known.convertTo(known, CV_32F, 1.0 / 255.0);
+    cv::resize(med, d, cv::Size(k.width, k.height), 0, 0, cv::INTER_AREA);
+    cv::resize(known, weight, cv::Size(k.width, k.height), 0, 0, cv::INTER_AREA);
+    m.width = k.width;
+    m.height = k.height;
+    m.depth.assign(size_t(k.width) * k.height, 0.f);
+    m.normal.assign(3 * m.depth.size(), 0.f);
+    m.cost.assign(m.depth.size(), 2.f);
+    for (int y = 0; y < k.height; ++y)
+      for (int x = 0; x < k.width; ++x)
+        if (weight.at<float>(y, x) > 0.5f) m.depth[size_t(y) * k.width + x] = d.at<float>(y, x) / weight.at<float>(y, x);
+    auto point = [&](int x, int y) {
+      const float z = m.depth[size_t(y) * k.width + x];
+      return Eigen::Vector3f(float((x - k.cx) / k.fx) * z, float((y - k.cy) / k.fy) * z, z);
+    };
+    for (int y = 0; y < k.height; ++y)
+      for (int x = 0; x < k.width; ++x) {
+        const size_t i = size_t(y) * k.width + x;
+        const Eigen::Vector3f ray = Eigen::Vector3f(float((x - k.cx) / k.fx), float((y - k.cy) / k.fy), 1.f).normalized();
+        Eigen::Vector3f n = -ray;
+        const bool inside = x > 0 && y > 0 && x + 1 < k.width && y + 1 < k.height;
+        if (inside && m.depth[i] > 0) {
+          const float z = m.depth[i];
+          const float zs[4] = {m.depth[i - 1], m.depth[i + 1], m.depth[i - k.width], m.depth[i + k.width]};
+          bool smooth = true;
+          for (float v : zs) smooth &= v > 0 && std::abs(v - z) < 0.05f * z;
+          if (smooth) {
+            const Eigen::Vector3f g = (point(x + 1, y) - point(x - 1, y)).cross(point(x, y + 1) - point(x, y - 1));
+            if (g.norm() > 0) n = g.normalized();
+            if (n.dot(ray) > 0) n = -n;
+          }
+        }
+        std::copy(n.data(), n.data() + 3, &m.normal[3 * i]);
+      }
+    return m;
+  };
+  auto make_matcher = [&](int l, int r, const std::vector<DepthNormalMap>* source_maps) {
+    const View rv = MakeView(pred.frames[r], intr[l][r]);
     std::vector<SourceGeom> sg;
     for (int s : setup[r].srcs) {
-      const View sv = MakeView(pred.frames[s], intr[s]);
+      const View sv = MakeView(pred.frames[s], intr[l][s]);
       SourceGeom g;
       const Eigen::Matrix3d Rrel = sv.R * rv.R.transpose();
       const Eigen::Vector3d trel = sv.t - Rrel * rv.t;
@@ -302,36 +454,59 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
       g.t = trel.cast<float>();
       g.Ks = sv.K.cast<float>();
       g.Ks_inv = sv.Kinv.cast<float>();
-      g.img = &gray[s];
+      g.img = &gray[l][s];
       if (source_maps) g.map = &(*source_maps)[s];
       sg.push_back(g);
     }
-    return PatchMatcher(gray[r], rv, sg, setup[r].dmin, setup[r].dmax, opt, opt.seed * 7919u + uint32_t(r));
+    return PatchMatcher(gray[l][r], rv, sg, setup[r].dmin, setup[r].dmax, opt, opt.seed * 7919u + uint32_t(r) + 104729u * uint32_t(l));
+  };
+  auto seeds_at = [&](int l, int r) {
+    std::vector<SparseSeed> out = setup[r].seeds;
+    const double sx = double(intr[l][r].width) / intr[0][r].width, sy = double(intr[l][r].height) / intr[0][r].height;
+    for (auto& sd : out) {
+      sd.x = int(std::lround((sd.x + 0.5) * sx - 0.5));
+      sd.y = int(std::lround((sd.y + 0.5) * sy - 0.5));
+    }
+    return out;
   };
 
   const bool geometric = opt.geom_iterations > 0;
   std::vector<DepthNormalMap> photo(n), maps(n);
-  Progress prog("mvs", pred.NumRegistered() * (geometric ? 2 : 1));
-  for (int r = 0; r < n; ++r) {
-    if (!pred.frames[r].registered) continue;
-    Progress::ThrowIfInterrupted("PatchMatch stereo (frame " + pred.frames[r].name + ")");
-    if (!setup[r].srcs.empty()) {
-      photo[r] = make_matcher(r, nullptr).Run(setup[r].seeds);
-      photo[r].sources = setup[r].srcs;
+  Progress prog("mvs", pred.NumRegistered() * (levels + (geometric ? 1 : 0)));
+  int step = 0;  // refinement step: the perturbation range halves with every iteration, across levels
+  for (int l = levels - 1; l >= 0; --l) {
+    const int iterations = l == levels - 1 ? opt.iterations : opt.fine_iterations;
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int r = 0; r < n; ++r) {
+      if (!pred.frames[r].registered) continue;
+      Progress::ThrowIfInterrupted("PatchMatch stereo (frame " + pred.frames[r].name + ")");
+      if (!setup[r].srcs.empty()) {
+        const DepthNormalMap init = l == levels - 1 ? prior_planes(l, r) : UpsamplePlanes(photo[r], intr[l + 1][r], intr[l][r]);
+        PatchMatcher m = make_matcher(l, r, nullptr);
+        photo[r] = m.Run(seeds_at(l, r), init.depth.empty() ? nullptr : &init, iterations, step);
+        if (l == 0) m.FilterByCost(photo[r], /*keep_rejected=*/geometric);
+        photo[r].sources = setup[r].srcs;
+      }
+      prog.Tick();
     }
-    prog.Tick();
+    step += iterations;
+    spdlog::debug("mvs: level {} ({}x{}), {} photometric iterations: {:.1f} s", l, intr[l][0].width, intr[l][0].height, iterations,
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
   if (geometric) {
+    const auto t0 = std::chrono::steady_clock::now();
     for (int r = 0; r < n; ++r) {
       if (!pred.frames[r].registered) continue;
       Progress::ThrowIfInterrupted("PatchMatch stereo, geometric pass (frame " + pred.frames[r].name + ")");
       if (!photo[r].depth.empty()) {
-        maps[r] = make_matcher(r, &photo).RunGeometric(photo[r]);
+        maps[r] = make_matcher(0, r, &photo).RunGeometric(photo[r], step);
         maps[r].sources = setup[r].srcs;
       }
       prog.Tick();
     }
     photo.clear();
+    spdlog::debug("mvs: geometric pass, {} iterations: {:.1f} s", opt.geom_iterations,
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   } else {
     maps = std::move(photo);
   }
@@ -340,7 +515,7 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
   // Geometric consistency: a pixel stays when enough other frames' depths, projected back,
   // land within a pixel-and-depth tolerance of it.
   for (int r = 0; r < n; ++r)
-    if (pred.frames[r].registered) ConsistencyVote(maps, intr, opt, r, pred);
+    if (pred.frames[r].registered) ConsistencyVote(maps, intr[0], opt, r, pred);
 }
 
 }  // namespace dage

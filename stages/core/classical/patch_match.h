@@ -12,6 +12,9 @@
 #include "scene/prediction.h"
 #include "stages/core/classical/options.h"
 
+// Lets benchmarks built against earlier versions of this header leave the prior cases out.
+#define DAGE_PATCH_MATCH_DEPTH_PRIORS 1
+
 namespace dage {
 
 struct DepthNormalMap {
@@ -32,6 +35,9 @@ void RemoveDepthSpeckles(cv::Mat& points, cv::Mat& confidence, int max_area, dou
 
 // Runs PatchMatch for every registered frame and writes pred.frames[i].points/confidence
 // (intrinsics rescaled to the depth-map resolution). Deterministic for a fixed seed.
-void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred);
+// depth_priors: per frame a CV_32F depth in any scale and resolution (0 = unknown; empty = none),
+// aligned to the sparse points, used as the coarsest level's start and to narrow the depth range.
+void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred,
+                   const std::vector<cv::Mat>& depth_priors = {});
 
 }  // namespace dage

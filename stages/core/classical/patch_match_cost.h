@@ -4,27 +4,44 @@
 // propagation of patch_match.cc.
 #pragma once
 #include <Eigen/Core>
+#include <Eigen/StdVector>
 #include <algorithm>
+#include <atomic>
+#include <cstdint>
 #include <cmath>
 #include <utility>
 #include <vector>
 
 #include "stages/core/classical/patch_match_internal.h"
+#include "stages/core/classical/patch_match_ncc.h"
 
 namespace dage {
 
+// A grey image in [0, 1]: the plane itself (the reference window reads it) and its bilinear
+// taps per pixel (source sampling, see SourcePlane).
 struct GrayImage {
   int w = 0, h = 0;
-  std::vector<float> px;
+  std::vector<float> px;  // w x h
+  std::vector<float, Eigen::aligned_allocator<float>> quad;  // 4 x w x h
   float At(int x, int y) const { return px[size_t(y) * w + x]; }
-  // Bilinear sample; returns false outside the image.
-  inline bool Sample(float x, float y, float* out) const {
-    if (!(x >= 0.f && y >= 0.f && x <= w - 1.001f && y <= h - 1.001f)) return false;
-    const int x0 = int(x), y0 = int(y);
-    const float fx = x - x0, fy = y - y0;
-    const float* p = &px[size_t(y0) * w + x0];
-    *out = (p[0] * (1 - fx) + p[1] * fx) * (1 - fy) + (p[w] * (1 - fx) + p[w + 1] * fx) * fy;
-    return true;
+  SourcePlane Plane() const { return SourcePlane{w, h, quad.data()}; }
+  // From a CV_32F image (copied).
+  static GrayImage FromMat(const float* data, int w, int h) {
+    GrayImage g;
+    g.w = w;
+    g.h = h;
+    g.px.assign(data, data + size_t(w) * h);
+    g.quad.resize(4 * size_t(w) * h);
+    for (int y = 0; y < h; ++y) {
+      const float* r0 = data + size_t(y) * w;
+      const float* r1 = data + size_t(std::min(y + 1, h - 1)) * w;
+      float* q = &g.quad[4 * size_t(y) * w];
+      for (int x = 0; x < w; ++x, q += 4) {
+        const int x1 = std::min(x + 1, w - 1);
+        q[0] = r0[x]; q[1] = r0[x1]; q[2] = r1[x]; q[3] = r1[x1];
+      }
+    }
+    return g;
   }
 };
 
@@ -46,6 +63,16 @@ class PatchCost {
     H_ = ref.h;
     for (int dy = -o.window_radius; dy <= o.window_radius; dy += o.window_step)
       for (int dx = -o.window_radius; dx <= o.window_radius; dx += o.window_step) offsets_.emplace_back(dx, dy);
+    // Padded to whole SIMD lanes with zero-weight samples at the centre.
+    lanes_ = int((offsets_.size() + kNccLanes - 1) / kNccLanes) * kNccLanes;
+    for (const auto& [dx, dy] : offsets_) {
+      off_x_.push_back(float(dx));
+      off_y_.push_back(float(dy));
+    }
+    off_x_.resize(lanes_, 0.f);
+    off_y_.resize(lanes_, 0.f);
+    radius_ = float(o.window_radius);
+    for (const auto& [dx, dy] : offsets_) spatial_.push_back(std::sqrt(float(dx * dx + dy * dy)));
     Kinv_ = rv.Kinv.cast<float>();
     K_ = rv.K.cast<float>();
   }
@@ -53,7 +80,7 @@ class PatchCost {
   void SetGeometric(bool on) { geometric_ = on; }
   // The reference window's bilateral weights, once per frame.
   void Prepare() {
-    if (weights_.empty()) PrecomputeWeights();
+    if (textureless_.empty()) PrecomputeWeights();
   }
   // Pixels whose window has (almost) no intensity variation: NCC says nothing there.
   bool Textureless(size_t i) const { return textureless_[i] != 0; }
@@ -78,8 +105,8 @@ class PatchCost {
 
   // Per source: 1 - bilaterally weighted NCC (plus, in the geometric pass, geom_weight times the
   // forward-backward error); the cost is the mean over the k best sources and *photo the mean
-  // photometric part of those. In the geometric pass a hypothesis whose geometric part alone
-  // cannot beat `bound` is rejected before any image is sampled.
+  // photometric part of those. In the geometric pass a hypothesis is rejected (1e9) as soon as a
+  // lower bound of its cost cannot beat `bound`, often before any image is sampled.
   float Cost(int x, int y, float d, const float n[3], float* photo, float bound) const {
     *photo = 2.f;
     if (!(d > 0)) return 1e9f;
@@ -90,53 +117,55 @@ class PatchCost {
     if (std::abs(q) < 1e-9f) return 1e9f;
     const int ns = std::min<int>(int(srcs_.size()), 16);
     const int k_best = std::min(ns, std::max(1, o_.top_k_sources));
+    if (ns == 0) return 1e9f;
+    // Sources in order of their geometric part (all 0 in the photometric pass). A source whose
+    // geometric part alone is no better than the k-th best total so far cannot enter the k best
+    // (its NCC part is >= 0), nor can any after it: the loop stops there without sampling it.
     float geo[16] = {0};
+    int order[16];
+    for (int s = 0; s < ns; ++s) order[s] = s;
     if (geometric_) {
-      float sorted[16];
-      for (int s = 0; s < ns; ++s) sorted[s] = geo[s] = float(o_.geom_weight) * GeometricError(srcs_[s], X, x, y);
-      std::sort(sorted, sorted + ns);
+      for (int s = 0; s < ns; ++s) geo[s] = float(o_.geom_weight) * GeometricError(srcs_[s], X, x, y);
+      std::sort(order, order + ns, [&](int a, int b) { return geo[a] < geo[b]; });
       float lb = 0;
-      for (int a = 0; a < k_best; ++a) lb += sorted[a];
+      for (int a = 0; a < k_best; ++a) lb += geo[order[a]];
       if (lb / k_best >= bound) return 1e9f;
     }
-    const size_t i = size_t(y) * W_ + x, K = offsets_.size();
-    const float* w = &weights_[i * K];
-    std::pair<float, float> costs[16];  // (total, photometric)
-    for (int si = 0; si < ns; ++si) {
+    const RefWindowView win = WindowAt(x, y);
+    std::pair<float, float> best[16];  // (total, photometric), ascending, the first `kept` valid
+    int kept = 0;
+    for (int a = 0; a < ns; ++a) {
+      const int si = order[a];
+      if (kept >= k_best && geo[si] >= best[k_best - 1].first) break;
       const SourceGeom& s = srcs_[si];
       const Eigen::Matrix3f H = s.Ks * (s.R + s.t * nv.transpose() / q) * Kinv_;
       const Eigen::Vector3f base = H * Eigen::Vector3f(float(x), float(y), 1.f);
       const Eigen::Vector3f cx = H.col(0), cy = H.col(1);
-      float sw = 0, sr = 0, ss = 0, srr = 0, sss = 0, srs = 0;
-      int valid = 0;
-      for (size_t k = 0; k < K; ++k) {
-        const int dx = offsets_[k].first, dy = offsets_[k].second;
-        const int xx = x + dx, yy = y + dy;
-        if (xx < 0 || yy < 0 || xx >= W_ || yy >= H_) continue;
-        const Eigen::Vector3f p = base + cx * float(dx) + cy * float(dy);
-        if (p.z() <= 1e-6f) continue;
-        float sv;
-        const float iz = 1.f / p.z();  // one division per sample (this loop is the stage's hot spot)
-        if (!s.img->Sample(p.x() * iz, p.y() * iz, &sv)) continue;
-        const float rv = ref_.At(xx, yy), wk = w[k];
-        sw += wk; sr += wk * rv; ss += wk * sv; srr += wk * rv * rv; sss += wk * sv * sv; srs += wk * rv * sv;
-        ++valid;
+      const float c = WindowInside(base, cx, cy, s.img->w, s.img->h)
+                          ? WindowNccCost(win, WarpedWindow{base.x(), base.y(), base.z(), cx.x(), cx.y(), cx.z(), cy.x(), cy.y(), cy.z()},
+                                          s.img->Plane())
+                          : 2.f;
+      // Insertion into the sorted list of totals.
+      const std::pair<float, float> e{c + geo[si], c};
+      int at = kept++;
+      while (at > 0 && e < best[at - 1]) {
+        best[at] = best[at - 1];
+        --at;
       }
-      float c = 2.f;
-      if (valid * 2 > int(K) && sw > 0) {
-        const float mr = sr / sw, ms = ss / sw;
-        const float vr = srr / sw - mr * mr, vs = sss / sw - ms * ms, cov = srs / sw - mr * ms;
-        if (vr > 1e-7f && vs > 1e-7f) c = 1.f - cov / std::sqrt(vr * vs);
+      best[at] = e;
+      // A lower bound of the final cost: every one of the k slots can still drop to the next
+      // source's geometric part, no lower. When even that cannot beat `bound`, stop.
+      if (geometric_ && a + 1 < ns) {
+        const float next = geo[order[a + 1]];
+        float lb = 0;
+        for (int j = 0; j < k_best; ++j) lb += j < kept ? std::min(best[j].first, next) : next;
+        if (lb / k_best >= bound) return 1e9f;
       }
-      c = std::clamp(c, 0.f, 2.f);
-      costs[si] = {c + geo[si], c};
     }
-    if (ns == 0) return 1e9f;
-    std::sort(costs, costs + ns);
     float sum = 0, psum = 0;
     for (int a = 0; a < k_best; ++a) {
-      sum += costs[a].first;
-      psum += costs[a].second;
+      sum += best[a].first;
+      psum += best[a].second;
     }
     *photo = psum / k_best;
     return sum / k_best;
@@ -144,30 +173,81 @@ class PatchCost {
 
 
  private:
-  void PrecomputeWeights() {
-    const size_t N = size_t(W_) * H_, K = offsets_.size();
-    weights_.assign(N * K, 0.f);
-    textureless_.assign(N, 0);
-    const float inv_sc = 1.f / float(o_.sigma_color), inv_ss = 1.f / float(o_.sigma_spatial);
-#pragma omp parallel for schedule(static)
-    for (int y = 0; y < H_; ++y)
-      for (int x = 0; x < W_; ++x) {
-        const size_t i = size_t(y) * W_ + x;
-        const float c = ref_.At(x, y);
-        double sw = 0, s1 = 0, s2 = 0;
-        for (size_t k = 0; k < K; ++k) {
-          const int xx = std::clamp(x + offsets_[k].first, 0, W_ - 1), yy = std::clamp(y + offsets_[k].second, 0, H_ - 1);
-          const float v = ref_.At(xx, yy);
-          const float dsp = std::sqrt(float(offsets_[k].first * offsets_[k].first + offsets_[k].second * offsets_[k].second));
-          const float w = std::exp(-std::abs(v - c) * inv_sc - dsp * inv_ss);
-          weights_[i * K + k] = w;
-          sw += w; s1 += w * v; s2 += w * v * v;
-        }
-        const double var = s2 / sw - (s1 / sw) * (s1 / sw);
-        textureless_[i] = var < 1e-5;  // intensity std below ~0.003: NCC is meaningless
-      }
+  static uint64_t NextId() {
+    static std::atomic<uint64_t> next{1};
+    return next++;
   }
 
+  // The window's centre lands inside the source image and all of it in front of the camera (the
+  // depth is linear across the window, so its four corners decide).
+  bool WindowInside(const Eigen::Vector3f& b, const Eigen::Vector3f& ex, const Eigen::Vector3f& ey, int w, int h) const {
+    const float r = radius_;
+    if (b.z() <= 1e-6f) return false;
+    for (float sx : {-r, r})
+      for (float sy : {-r, r})
+        if (b.z() + sx * ex.z() + sy * ey.z() <= 1e-6f) return false;
+    const float u = b.x() / b.z(), v = b.y() / b.z();
+    return u >= 0.f && v >= 0.f && u <= float(w - 1) && v <= float(h - 1);
+  }
+
+  // The reference window of pixel (x, y): normalised bilateral weights (zero outside the image)
+  // and the centred, scaled values a_k = w_k (r_k - mean) / std (zero when the window is flat).
+  // Returns the window's intensity variance.
+  double ComputeWindow(int x, int y, float* w, float* a) const {
+    const size_t K = offsets_.size();
+    std::fill(w, w + lanes_, 0.f);
+    std::fill(a, a + lanes_, 0.f);
+    const float inv_sc = 1.f / float(o_.sigma_color), inv_ss = 1.f / float(o_.sigma_spatial);
+    const float c = ref_.At(x, y);
+    double sw = 0, s1 = 0, s2 = 0;
+    for (size_t k = 0; k < K; ++k) {
+      const int xx = x + offsets_[k].first, yy = y + offsets_[k].second;
+      if (xx < 0 || yy < 0 || xx >= W_ || yy >= H_) continue;
+      const float v = ref_.At(xx, yy);
+      w[k] = std::exp(-std::abs(v - c) * inv_sc - spatial_[k] * inv_ss);
+      sw += w[k]; s1 += w[k] * v; s2 += w[k] * v * v;
+    }
+    const double mean = s1 / sw, var = s2 / sw - mean * mean;
+    const double inv_std = var > 1e-12 ? 1.0 / std::sqrt(var) : 0.0;
+    for (size_t k = 0; k < K; ++k) {
+      if (w[k] == 0.f) continue;
+      w[k] = float(w[k] / sw);
+      a[k] = float(w[k] * (ref_.At(x + offsets_[k].first, y + offsets_[k].second) - mean) * inv_std);
+    }
+    return var;
+  }
+
+  // The window of the pixel being updated, per thread: every hypothesis of one pixel (about ten
+  // per iteration) reuses it, and nothing per pixel is stored for the whole image.
+  RefWindowView WindowAt(int x, int y) const {
+    struct Cache {
+      uint64_t owner = 0;
+      int x = -1, y = -1;
+      std::vector<float> w, a;
+    };
+    static thread_local Cache cache;
+    if (cache.owner != id_ || cache.x != x || cache.y != y) {
+      cache.w.resize(lanes_);
+      cache.a.resize(lanes_);
+      ComputeWindow(x, y, cache.w.data(), cache.a.data());
+      cache.owner = id_;
+      cache.x = x;
+      cache.y = y;
+    }
+    return RefWindowView{lanes_, off_x_.data(), off_y_.data(), cache.w.data(), cache.a.data()};
+  }
+
+  // Pixels whose window has almost no intensity variation (std below ~0.003): NCC is meaningless.
+  void PrecomputeWeights() {
+    textureless_.assign(size_t(W_) * H_, 0);
+#pragma omp parallel
+    {
+      std::vector<float> w(lanes_), a(lanes_);
+#pragma omp for schedule(static)
+      for (int y = 0; y < H_; ++y)
+        for (int x = 0; x < W_; ++x) textureless_[size_t(y) * W_ + x] = ComputeWindow(x, y, w.data(), a.data()) < 1e-5;
+    }
+  }
 
   const GrayImage& ref_;
   std::vector<SourceGeom> srcs_;
@@ -176,7 +256,11 @@ class PatchCost {
   Eigen::Matrix3f Kinv_, K_;
   bool geometric_ = false;
   std::vector<std::pair<int, int>> offsets_;
-  std::vector<float> weights_;
+  int lanes_ = 0;                      // samples per window, padded to kNccLanes
+  float radius_ = 0;
+  std::vector<float> off_x_, off_y_;   // lanes_ offsets
+  std::vector<float> spatial_;         // per window sample: distance to the centre, px
+  uint64_t id_ = NextId();             // tells this instance's cached window from another's
   std::vector<char> textureless_;
 };
 

@@ -1,0 +1,173 @@
+// PatchMatch's pieces: the NCC kernel (both instruction sets against the textbook formula) and
+// depth priors (reading, scale alignment, fewer iterations to the same accuracy).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <random>
+
+#include "base/error.h"
+#include "export/npy_io.h"
+#include "stages/core/classical/depth_prior.h"
+#include "stages/core/classical/patch_match.h"
+#include "stages/core/classical/patch_match_cost.h"
+#include "stages/eval/metrics.h"
+#include "tests/test_util.h"
+
+using namespace dage;
+namespace fs = std::filesystem;
+
+namespace {
+
+// Weighted NCC of the reference window with the source sampled bilinearly at the warped
+// positions, in double precision, straight from the definition.
+double DirectNccCost(const std::vector<float>& ref_vals, const std::vector<float>& weights, const std::vector<float>& dx,
+                     const std::vector<float>& dy, const WarpedWindow& h, const cv::Mat& src) {
+  double sw = 0, sr = 0, ss = 0, srr = 0, sss = 0, srs = 0;
+  for (size_t k = 0; k < ref_vals.size(); ++k) {
+    const double pz = h.bz + dx[k] * h.ez + dy[k] * h.fz;
+    const double u = std::clamp((h.bx + dx[k] * h.ex + dy[k] * h.fx) / pz, 0.0, double(src.cols - 1));
+    const double v = std::clamp((h.by + dx[k] * h.ey + dy[k] * h.fy) / pz, 0.0, double(src.rows - 1));
+    const int x0 = int(u), y0 = int(v), x1 = std::min(x0 + 1, src.cols - 1), y1 = std::min(y0 + 1, src.rows - 1);
+    const double tx = u - x0, ty = v - y0;
+    const double s = (src.at<float>(y0, x0) * (1 - tx) + src.at<float>(y0, x1) * tx) * (1 - ty) +
+                     (src.at<float>(y1, x0) * (1 - tx) + src.at<float>(y1, x1) * tx) * ty;
+    const double w = weights[k], r = ref_vals[k];
+    sw += w; sr += w * r; ss += w * s; srr += w * r * r; sss += w * s * s; srs += w * r * s;
+  }
+  const double mr = sr / sw, ms = ss / sw;
+  const double cov = srs / sw - mr * ms, vr = srr / sw - mr * mr, vs = sss / sw - ms * ms;
+  return std::clamp(1.0 - cov / std::sqrt(vr * vs), 0.0, 2.0);
+}
+
+}  // namespace
+
+TEST(PatchMatchKernel, BothVersionsEqualTheTextbookWeightedNcc) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> U(0.f, 1.f);
+  cv::Mat src(48, 64, CV_32F);
+  for (int y = 0; y < src.rows; ++y)
+    for (int x = 0; x < src.cols; ++x) src.at<float>(y, x) = 0.5f + 0.4f * std::sin(0.3f * x + 0.2f * y) * U(rng);
+  const GrayImage img = GrayImage::FromMat(src.ptr<float>(), src.cols, src.rows);
+  std::printf("[ kernel ] AVX2+FMA version %s\n", WindowNccUsesAvx2() ? "in use" : "not available (portable only)");
+  for (int trial = 0; trial < 200; ++trial) {
+    // 36 samples padded to 40, as an 11x11 window sampled every second pixel.
+    std::vector<float> dx, dy, ref_vals, w;
+    for (int j = -5; j <= 5; j += 2)
+      for (int i = -5; i <= 5; i += 2) {
+        dx.push_back(float(i));
+        dy.push_back(float(j));
+        ref_vals.push_back(U(rng));
+        w.push_back(0.1f + U(rng));
+      }
+    double sw = 0, s1 = 0, s2 = 0;
+    for (size_t k = 0; k < w.size(); ++k) { sw += w[k]; s1 += w[k] * ref_vals[k]; s2 += w[k] * ref_vals[k] * ref_vals[k]; }
+    const double mean = s1 / sw, sd = std::sqrt(s2 / sw - mean * mean);
+    std::vector<float> wn(40, 0.f), a(40, 0.f), dxp = dx, dyp = dy;
+    for (size_t k = 0; k < w.size(); ++k) {
+      wn[k] = float(w[k] / sw);
+      a[k] = float(wn[k] * (ref_vals[k] - mean) / sd);
+    }
+    dxp.resize(40, 0.f);
+    dyp.resize(40, 0.f);
+    const RefWindowView win{40, dxp.data(), dyp.data(), wn.data(), a.data()};
+    // A mild projective warp around a random centre, sometimes reaching past the border.
+    const float cx = 2 + U(rng) * 60, cy = 2 + U(rng) * 44;
+    const WarpedWindow h{cx, cy, 1.f, 1.f + 0.2f * (U(rng) - 0.5f), 0.1f * (U(rng) - 0.5f), 0.002f * (U(rng) - 0.5f),
+                         0.1f * (U(rng) - 0.5f), 1.f + 0.2f * (U(rng) - 0.5f), 0.002f * (U(rng) - 0.5f)};
+    const double expected = DirectNccCost(ref_vals, w, dx, dy, h, src);
+    EXPECT_NEAR(WindowNccCost(win, h, img.Plane()), expected, 2e-4) << "trial " << trial;
+    EXPECT_NEAR(WindowNccCostPortable(win, h, img.Plane()), expected, 2e-4) << "trial " << trial;
+  }
+}
+
+TEST(DepthPrior, ReadsDepthsAndPointmapsAndNamesWhatIsWrong) {
+  const test::TempDir tmp("depth_prior");
+  const std::string dir = tmp.path();
+  std::vector<Frame> frames(3);
+  frames[0].name = "a.png";
+  frames[1].name = "b.jpg";
+  frames[2].name = "c.png";
+  cv::Mat depth(4, 5, CV_32F, cv::Scalar(2.f));
+  depth.at<float>(0, 0) = std::numeric_limits<float>::quiet_NaN();
+  depth.at<float>(0, 1) = -1.f;
+  WriteMatNpy(dir + "/a.npy", depth);
+  cv::Mat pm(4, 5, CV_64FC3, cv::Scalar(0.1, 0.2, 3.0));
+  WriteMatNpy(dir + "/b.jpg.npy", pm);
+  const auto priors = LoadDepthPriors(dir, frames);
+  ASSERT_EQ(priors.size(), 3u);
+  EXPECT_EQ(priors[0].type(), CV_32F);
+  EXPECT_EQ(priors[0].at<float>(0, 0), 0.f);  // NaN: unknown
+  EXPECT_EQ(priors[0].at<float>(0, 1), 0.f);  // negative: unknown
+  EXPECT_EQ(priors[0].at<float>(1, 1), 2.f);
+  EXPECT_FLOAT_EQ(priors[1].at<float>(2, 2), 3.f);  // a pointmap's z
+  EXPECT_TRUE(priors[2].empty());                   // no file: starts from random planes
+  const test::TempDir tmp_empty("depth_prior_empty");
+  const std::string empty = tmp_empty.path();
+  try {
+    LoadDepthPriors(empty, frames);
+    FAIL() << "no error for a folder without priors";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(empty), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(LoadDepthPriors(dir + "/missing", frames), Error);
+}
+
+// A prior of the ground truth with 10 % per-pixel noise and an unknown global scale: after one
+// propagation iteration PatchMatch is as accurate as without it after four.
+TEST(DepthPrior, ANoisyPriorInAnyScaleNeedsFewerIterations) {
+  const auto& sc = test::CachedScene(320, 240, 8);
+  std::vector<Frame> frames;
+  Prediction base;
+  std::mt19937 rng(11);
+  std::normal_distribution<float> noise(0.f, 0.1f);
+  std::vector<cv::Mat> priors;
+  for (size_t i = 0; i < sc.images.size(); ++i) {
+    Frame f;
+    f.name = std::to_string(i) + ".png";
+    f.image = sc.images[i];
+    f.width = f.image.cols;
+    f.height = f.image.rows;
+    frames.push_back(f);
+    FramePrediction fp;
+    fp.name = f.name;
+    fp.registered = true;
+    fp.intrinsics = sc.intrinsics;
+    fp.pose = sc.poses[i];
+    base.frames.push_back(fp);
+    cv::Mat d = sc.depth[i].clone();
+    for (int y = 0; y < d.rows; ++y)
+      for (int x = 0; x < d.cols; ++x) d.at<float>(y, x) *= 3.7f * std::clamp(1.f + noise(rng), 0.5f, 1.5f);
+    priors.push_back(d);
+    // Sparse points as SfM gives them: they fix the prior's scale and seed both runs alike.
+    for (int k = 0; k < 200; ++k) {
+      const int x = int(rng() % 320u), y = int(rng() % 240u);
+      const float z = sc.depth[i].at<float>(y, x);
+      if (!(z > 0)) continue;
+      SparsePoint sp;
+      sp.xyz = sc.poses[i].R * Eigen::Vector3d((x - sc.intrinsics.cx) / sc.intrinsics.fx * z, (y - sc.intrinsics.cy) / sc.intrinsics.fy * z, z) +
+               sc.poses[i].t;
+      sp.track.push_back({int(i), -1});
+      base.sparse.points.push_back(sp);
+    }
+  }
+  auto run = [&](int iterations, bool with_prior) {
+    PatchMatchOptions opt;
+    opt.iterations = iterations;
+    Prediction p = base;
+    RunPatchMatch(frames, opt, p, with_prior ? priors : std::vector<cv::Mat>{});
+    std::vector<cv::Mat> z;
+    for (const auto& f : p.frames) {
+      cv::Mat d;
+      cv::extractChannel(f.points, d, 2);
+      z.push_back(d);
+    }
+    return EvaluateDepth(z, sc.depth, false, 1.25);
+  };
+  const DepthMetrics four = run(4, false), one = run(1, false), one_prior = run(1, true);
+  std::printf("[ prior ] AbsRel / coverage: 4 iterations %.4f / %.3f, 1 iteration %.4f / %.3f, 1 iteration with the prior %.4f / %.3f\n",
+              four.abs_rel, four.coverage, one.abs_rel, one.coverage, one_prior.abs_rel, one_prior.coverage);
+  EXPECT_LE(one_prior.abs_rel, four.abs_rel * 1.05);
+  EXPECT_GE(one_prior.coverage, four.coverage - 0.01);
+  EXPECT_LT(one_prior.abs_rel, one.abs_rel);
+}
