@@ -186,17 +186,21 @@ Sim3 IcpPointToPoint(const std::vector<Eigen::Vector3d>& src, const std::vector<
   for (size_t i = 0; i < dst.size(); ++i) d[i] = dst[i].cast<float>();
   NearestNeighbours nn(d);
   Sim3 T;
+  std::vector<int> corr(src.size());
   for (int it = 0; it < max_iterations; ++it) {
-    std::vector<Eigen::Vector3d> a, b;
-    for (const auto& p : src) {
-      const Eigen::Vector3d q = T(p);
+    // Correspondences in parallel (the searches are independent), then gathered in order.
+#pragma omp parallel for schedule(static)
+    for (long i = 0; i < long(src.size()); ++i) {
       float dist;
-      const int j = nn.Nearest(q.cast<float>(), &dist);
-      if (j >= 0 && dist <= max_corr) {
-        a.push_back(p);
-        b.push_back(dst[j]);
-      }
+      const int j = nn.Nearest(T(src[i]).cast<float>(), &dist);
+      corr[i] = j >= 0 && dist <= max_corr ? j : -1;
     }
+    std::vector<Eigen::Vector3d> a, b;
+    for (size_t i = 0; i < src.size(); ++i)
+      if (corr[i] >= 0) {
+        a.push_back(src[i]);
+        b.push_back(dst[corr[i]]);
+      }
     if (a.size() < 3) break;
     const Sim3 next = Umeyama(a, b, with_scale);
     const double change = (next.R - T.R).norm() + (next.t - T.t).norm() + std::abs(next.s - T.s);

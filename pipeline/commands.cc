@@ -68,6 +68,11 @@ int RunDemo(const std::string& ws, PipelineOptions opt, const RunOptions& run_in
   run.workspace = ws;
   if (opt.eval.gt.empty()) opt.eval.gt = scene;
   if (opt.exporter.formats == "colmap-bin,colmap-txt,ply") opt.exporter.formats = "colmap-bin,colmap-txt,dense,ply,bundler,glb";
+  // A first run should finish in about a minute on two cores: full resolution gets the geometric
+  // pass only (its photometric iteration costs ~0.8 s per 640x480 frame for about one point more
+  // depth coverage).
+  PatchMatchOptions& mvs = opt.core.classical.mvs;
+  if (mvs.finest_iterations == PatchMatchOptions{}.finest_iterations) mvs.finest_iterations = 0;
   std::fprintf(stderr, "demo: reconstructing with the %s core\n", opt.core.type.c_str());
   const auto outcomes = RunPipeline(opt, run);
   std::printf("dage demo: %s\n", ws.c_str());

@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -91,6 +92,12 @@ PointCloud Subsample(const PointCloud& c, size_t max_points) {
 nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction& pred, const PointCloud* fused, const GroundTruth& gt,
                            const EvalOptions& opt, const std::string& out_dir) {
   const int n = int(pred.frames.size());
+  auto last = std::chrono::steady_clock::now();
+  auto lap = [&last](const char* what) {
+    const auto now = std::chrono::steady_clock::now();
+    spdlog::debug("eval: {} {:.2f} s", what, std::chrono::duration<double>(now - last).count());
+    last = now;
+  };
   std::vector<int> match(n, -1);
   int named = 0;
   for (int i = 0; i < n; ++i) {
@@ -153,6 +160,7 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
     summary["poses"] = {{"registered", pred.NumRegistered()}, {"total", n}, {"note", "fewer than 3 registered frames: no alignment"}};
   }
 
+  lap("poses");
   // Depth and pointmaps.
   std::vector<cv::Mat> pd, gd, pp, gp;
   std::vector<int> depth_frames;
@@ -174,6 +182,7 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
     summary["pointmaps"] = {{"rel", pm.rel}, {"delta", pm.delta}, {"rel_scale_shift", pms.rel}, {"delta_scale_shift", pms.delta}, {"pixels", pm.pixels}};
   }
 
+  lap("depth and pointmaps");
   // Clouds.
   if (fused && fused->size() > 0) {
     PointCloud ref_cloud = gt.surface;
@@ -225,6 +234,7 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
       WritePly(out_dir + "/error_cloud.ply", err);
     }
   }
+  lap("clouds");
   fs::create_directories(out_dir);
   std::ostringstream csv;
   csv << "name,registered,position_error,rotation_error_deg,abs_rel,delta,coverage\n";
@@ -262,6 +272,7 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
     if (rf.image.size() != rf.gt_depth.size()) cv::resize(rf.image, rf.image, rf.gt_depth.size());
     rd.frames.push_back(rf);
   }
+  lap("per-frame table");
   rd.summary = summary;
   WriteFileAtomically(out_dir + "/report.html", RenderHtmlReport(rd));
   WriteFileAtomically(out_dir + "/summary.json", summary.dump(1));

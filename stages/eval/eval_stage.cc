@@ -1,5 +1,8 @@
 #include "stages/eval/eval_stage.h"
 
+#include <spdlog/spdlog.h>
+
+#include <chrono>
 #include <filesystem>
 
 #include "datasets/loaders.h"
@@ -20,9 +23,12 @@ class EvalStage : public Stage {
   std::vector<OptionSection> Options() override { return {MakeSection("Eval", "eval", o_)}; }
   bool Enabled() const override { return !o_.gt.empty(); }
   void Run(const StageContext& ctx) override {
+    const auto t0 = std::chrono::steady_clock::now();
     const auto frames = LoadFrames(ctx.StageDir("ingest"));
     const Prediction pred = ReadPrediction(ctx.prediction_dir);
+    const auto t1 = std::chrono::steady_clock::now();
     const GroundTruth gt = LoadGroundTruth(o_.gt);
+    const auto t2 = std::chrono::steady_clock::now();
     PointCloud cloud;
     const std::string cloud_path = ctx.StageDir("fuse") + "/cloud.ply";
     const bool have_cloud = fs::exists(cloud_path);
@@ -30,6 +36,9 @@ class EvalStage : public Stage {
     std::vector<cv::Mat> images;
     for (const auto& f : frames) images.push_back(f.image);
     EvaluateAll(images, pred, have_cloud ? &cloud : nullptr, gt, o_, ctx.out_dir);
+    const auto secs = [](auto a, auto b) { return std::chrono::duration<double>(b - a).count(); };
+    spdlog::debug("eval: workspace read {:.1f} s, ground truth read {:.1f} s, metrics and report {:.1f} s", secs(t0, t1), secs(t1, t2),
+                  secs(t2, std::chrono::steady_clock::now()));
   }
 
  private:

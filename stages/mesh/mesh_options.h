@@ -12,7 +12,7 @@ struct MeshOptions {
   double poisson_sm_angle = 20.0;
   double poisson_sm_radius = 30.0;
   double poisson_sm_distance = 0.375;
-  int poisson_max_points = 60000;
+  int poisson_max_points = 40000;
   double max_distance_factor = 3.0;
   double max_edge_factor = 8.0;
   int keep_components = 1;

@@ -81,8 +81,11 @@ struct PatchMatchOptions {
   int window_radius = 5;
   int window_step = 2;
   int iterations = 4;
-  int coarse_levels = 1;
+  int coarse_levels = 2;
+  int min_coarse_side_px = 160;
   int fine_iterations = 1;
+  int finest_iterations = 1;
+  int fine_neighbours = 8;
   int geom_iterations = 1;
   double geom_weight = 0.3;
   double geom_max_cost_px = 3.0;
@@ -107,7 +110,10 @@ struct PatchMatchOptions {
     DAGE_OPTION(window_step, "px", "NCC window sampling step");
     DAGE_OPTION(iterations, "count", "Red-black propagation iterations of the photometric pass at the coarsest level");
     DAGE_OPTION(coarse_levels, "count", "Half-resolution levels solved first, each initialising the next finer one (0: single scale)");
-    DAGE_OPTION(fine_iterations, "count", "Photometric iterations at every level above the coarsest");
+    DAGE_OPTION(min_coarse_side_px, "px", "Fewer coarse levels when the coarsest one's long side would fall below this");
+    DAGE_OPTION(fine_iterations, "count", "Photometric iterations at the levels between the coarsest and full resolution");
+    DAGE_OPTION(finest_iterations, "count", "Photometric iterations at full resolution, from the upsampled planes (the geometric pass follows them)");
+    DAGE_OPTION(fine_neighbours, "count", "Propagation candidates above the coarsest level and in the geometric pass (1-8): the 4 nearest pixels first, then 4 at 5 px");
     DAGE_OPTION(geom_iterations, "count", "Iterations of the geometric pass, which re-optimises every map against its sources' photometric maps (0: off)");
     DAGE_OPTION(geom_weight, "1/px", "Geometric pass: cost per pixel of forward-backward reprojection error");
     DAGE_OPTION(geom_max_cost_px, "px", "Geometric pass: the reprojection error is capped at this");

@@ -204,6 +204,9 @@ class PatchMatcher {
 
   void Update(int x, int y, int it, int refinement_step) {
     const size_t i = size_t(y) * W_ + x;
+    // A textureless window's NCC says nothing: its depth is dropped at the end whatever it holds,
+    // so it is not optimised (its neighbours do not read planes from it either, see below).
+    if (cost_model_.Textureless(i)) return;
     static const int nb[8][2] = {{-1, 0}, {1, 0}, {0, -1}, {0, 1}, {-5, 0}, {5, 0}, {0, -5}, {0, 5}};
     // Planes already scored at this pixel in this update (its own first): neighbours often
     // offer the same plane (a region that has converged), and scoring it again changes nothing.
@@ -219,11 +222,12 @@ class PatchMatcher {
       ++num_tried;
     };
     remember(depth_[i], &normal_[3 * i]);
-    for (const auto& o : nb) {
+    for (int c = 0; c < num_neighbours_; ++c) {
+      const auto& o = nb[c];
       const int xj = x + o[0], yj = y + o[1];
       if (xj < 0 || yj < 0 || xj >= W_ || yj >= H_) continue;
       const size_t j = size_t(yj) * W_ + xj;
-      if (!(depth_[j] > 0)) continue;
+      if (!(depth_[j] > 0) || cost_model_.Textureless(j)) continue;
       const float d = PlaneDepthAt(x, y, j, xj, yj);
       if (d < dmin_ * 0.5f || d > dmax_ * 2.f) continue;
       float n[3] = {normal_[3 * j], normal_[3 * j + 1], normal_[3 * j + 2]};
@@ -263,6 +267,11 @@ class PatchMatcher {
   Eigen::Matrix3f Kinv_;
   bool geometric_ = false;
   bool explore_ = true;  // a fresh random plane per pixel in the first iteration
+ public:
+  // Propagation candidates: the 4 nearest, then 4 at distance 5. Finer levels start from the
+  // coarser level's solution, where planes have already travelled; they may use the 4 nearest.
+  int num_neighbours_ = 8;
+ private:
   std::vector<float> depth_, normal_, cost_, photo_;
 };
 
@@ -299,7 +308,19 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
   const int n = int(frames.size());
   // Level 0 is the working resolution (scale, max_side); level l halves level l-1. The coarsest
   // level is solved from random planes, every finer one starts from the level below.
-  const int levels = 1 + std::max(0, opt.coarse_levels);
+  // Coarse levels stop before the long side falls below min_coarse_side_px: below that the NCC
+  // window covers too much of the image for the planes to mean anything.
+  int levels = 1;
+  {
+    int side = 0;
+    for (int i = 0; i < n; ++i)
+      if (pred.frames[i].registered) {
+        const Intrinsics& full = pred.frames[i].intrinsics;
+        const int s0 = std::max(full.width, full.height);
+        side = std::max(side, int(std::min<double>(s0 * opt.scale, opt.max_side)));
+      }
+    while (levels <= opt.coarse_levels && (side >> levels) >= opt.min_coarse_side_px) ++levels;
+  }
   std::vector<std::vector<GrayImage>> gray(levels, std::vector<GrayImage>(n));
   std::vector<std::vector<Intrinsics>> intr(levels, std::vector<Intrinsics>(n));
   for (int i = 0; i < n; ++i) {
@@ -475,7 +496,7 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
   Progress prog("mvs", pred.NumRegistered() * (levels + (geometric ? 1 : 0)));
   int step = 0;  // refinement step: the perturbation range halves with every iteration, across levels
   for (int l = levels - 1; l >= 0; --l) {
-    const int iterations = l == levels - 1 ? opt.iterations : opt.fine_iterations;
+    const int iterations = l == levels - 1 ? opt.iterations : l == 0 ? opt.finest_iterations : opt.fine_iterations;
     const auto t0 = std::chrono::steady_clock::now();
     for (int r = 0; r < n; ++r) {
       if (!pred.frames[r].registered) continue;
@@ -483,6 +504,7 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
       if (!setup[r].srcs.empty()) {
         const DepthNormalMap init = l == levels - 1 ? prior_planes(l, r) : UpsamplePlanes(photo[r], intr[l + 1][r], intr[l][r]);
         PatchMatcher m = make_matcher(l, r, nullptr);
+        if (l != levels - 1) m.num_neighbours_ = std::clamp(opt.fine_neighbours, 1, 8);
         photo[r] = m.Run(seeds_at(l, r), init.depth.empty() ? nullptr : &init, iterations, step);
         if (l == 0) m.FilterByCost(photo[r], /*keep_rejected=*/geometric);
         photo[r].sources = setup[r].srcs;
@@ -499,7 +521,9 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
       if (!pred.frames[r].registered) continue;
       Progress::ThrowIfInterrupted("PatchMatch stereo, geometric pass (frame " + pred.frames[r].name + ")");
       if (!photo[r].depth.empty()) {
-        maps[r] = make_matcher(0, r, &photo).RunGeometric(photo[r], step);
+        PatchMatcher gm = make_matcher(0, r, &photo);
+        if (levels > 1) gm.num_neighbours_ = std::clamp(opt.fine_neighbours, 1, 8);
+        maps[r] = gm.RunGeometric(photo[r], step);
         maps[r].sources = setup[r].srcs;
       }
       prog.Tick();

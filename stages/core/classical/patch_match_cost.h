@@ -53,6 +53,10 @@ struct SourceGeom {
   Eigen::Matrix3f Ks, Ks_inv;
   const GrayImage* img;
   const DepthNormalMap* map = nullptr;  // the source's photometric depth map (geometric pass only)
+  // The plane-induced homography H = Ks (R + t n^T / q) Kr^-1 = A + b m^T with A = Ks R Kr^-1,
+  // b = Ks t and m = Kr^-T n / q: A and b per source, once (PatchCost fills them).
+  Eigen::Matrix3f A;
+  Eigen::Vector3f b;
 };
 
 class PatchCost {
@@ -75,6 +79,10 @@ class PatchCost {
     for (const auto& [dx, dy] : offsets_) spatial_.push_back(std::sqrt(float(dx * dx + dy * dy)));
     Kinv_ = rv.Kinv.cast<float>();
     K_ = rv.K.cast<float>();
+    for (auto& src : srcs_) {
+      src.A = src.Ks * src.R * Kinv_;
+      src.b = src.Ks * src.t;
+    }
   }
 
   void SetGeometric(bool on) { geometric_ = on; }
@@ -115,6 +123,7 @@ class PatchCost {
     const Eigen::Vector3f nv(n[0], n[1], n[2]);
     const float q = nv.dot(X);  // plane: n . X = q
     if (std::abs(q) < 1e-9f) return 1e9f;
+    const Eigen::Vector3f m = Kinv_.transpose() * nv / q;
     const int ns = std::min<int>(int(srcs_.size()), 16);
     const int k_best = std::min(ns, std::max(1, o_.top_k_sources));
     if (ns == 0) return 1e9f;
@@ -138,9 +147,8 @@ class PatchCost {
       const int si = order[a];
       if (kept >= k_best && geo[si] >= best[k_best - 1].first) break;
       const SourceGeom& s = srcs_[si];
-      const Eigen::Matrix3f H = s.Ks * (s.R + s.t * nv.transpose() / q) * Kinv_;
-      const Eigen::Vector3f base = H * Eigen::Vector3f(float(x), float(y), 1.f);
-      const Eigen::Vector3f cx = H.col(0), cy = H.col(1);
+      const Eigen::Vector3f cx = s.A.col(0) + s.b * m.x(), cy = s.A.col(1) + s.b * m.y();
+      const Eigen::Vector3f base = cx * float(x) + cy * float(y) + s.A.col(2) + s.b * m.z();
       const float c = WindowInside(base, cx, cy, s.img->w, s.img->h)
                           ? WindowNccCost(win, WarpedWindow{base.x(), base.y(), base.z(), cx.x(), cx.y(), cx.z(), cy.x(), cy.y(), cy.z()},
                                           s.img->Plane())
