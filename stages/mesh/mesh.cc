@@ -195,8 +195,7 @@ TriangleMesh ReconstructSurface(const PointCloud& cloud_in, const MeshOptions& o
     pts.reserve(thin.size());
     for (size_t i = 0; i < thin.size(); ++i) {
       const auto& p = thin.points[i];
-      Eigen::Vector3f nrm = thin.normals[i];
-      if (nrm.norm() > 0) nrm.normalize();
+      const auto& nrm = thin.normals[i];
       pts.emplace_back(Point3(p.x(), p.y(), p.z()), Vector3(nrm.x(), nrm.y(), nrm.z()));
     }
     SurfaceMesh sm;

@@ -139,6 +139,9 @@ class PatchMatcher {
   }
 
  public:
+  // Propagation candidates (1-8): the 4 nearest pixels, then 4 at distance 5.
+  void SetNeighbours(int n) { num_neighbours_ = std::clamp(n, 1, 8); }
+
   // keep_rejected: a rejected pixel's depth is negated instead of zeroed. Readers of source
   // maps take only positive depths; the geometric pass of the same frame restarts from it (the
   // geometric cost may confirm what the photometric one alone could not).
@@ -267,11 +270,7 @@ class PatchMatcher {
   Eigen::Matrix3f Kinv_;
   bool geometric_ = false;
   bool explore_ = true;  // a fresh random plane per pixel in the first iteration
- public:
-  // Propagation candidates: the 4 nearest, then 4 at distance 5. Finer levels start from the
-  // coarser level's solution, where planes have already travelled; they may use the 4 nearest.
   int num_neighbours_ = 8;
- private:
   std::vector<float> depth_, normal_, cost_, photo_;
 };
 
@@ -504,7 +503,7 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
       if (!setup[r].srcs.empty()) {
         const DepthNormalMap init = l == levels - 1 ? prior_planes(l, r) : UpsamplePlanes(photo[r], intr[l + 1][r], intr[l][r]);
         PatchMatcher m = make_matcher(l, r, nullptr);
-        if (l != levels - 1) m.num_neighbours_ = std::clamp(opt.fine_neighbours, 1, 8);
+        if (l != levels - 1) m.SetNeighbours(opt.fine_neighbours);
         photo[r] = m.Run(seeds_at(l, r), init.depth.empty() ? nullptr : &init, iterations, step);
         if (l == 0) m.FilterByCost(photo[r], /*keep_rejected=*/geometric);
         photo[r].sources = setup[r].srcs;
@@ -522,7 +521,7 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
       Progress::ThrowIfInterrupted("PatchMatch stereo, geometric pass (frame " + pred.frames[r].name + ")");
       if (!photo[r].depth.empty()) {
         PatchMatcher gm = make_matcher(0, r, &photo);
-        if (levels > 1) gm.num_neighbours_ = std::clamp(opt.fine_neighbours, 1, 8);
+        if (levels > 1) gm.SetNeighbours(opt.fine_neighbours);
         maps[r] = gm.RunGeometric(photo[r], step);
         maps[r].sources = setup[r].srcs;
       }
