@@ -283,7 +283,6 @@ DepthNormalMap UpsamplePlanes(const DepthNormalMap& coarse, const Intrinsics& kc
   fine.height = kf.height;
   fine.depth.assign(size_t(kf.width) * kf.height, 0.f);
   fine.normal.assign(3 * fine.depth.size(), 0.f);
-  fine.cost.assign(fine.depth.size(), 2.f);
   const double sx = double(coarse.width) / kf.width, sy = double(coarse.height) / kf.height;
   for (int y = 0; y < kf.height; ++y)
     for (int x = 0; x < kf.width; ++x) {
@@ -433,7 +432,6 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
     m.height = k.height;
     m.depth.assign(size_t(k.width) * k.height, 0.f);
     m.normal.assign(3 * m.depth.size(), 0.f);
-    m.cost.assign(m.depth.size(), 2.f);
     for (int y = 0; y < k.height; ++y)
       for (int x = 0; x < k.width; ++x)
         if (weight.at<float>(y, x) > 0.5f) m.depth[size_t(y) * k.width + x] = d.at<float>(y, x) / weight.at<float>(y, x);
