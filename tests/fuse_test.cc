@@ -152,3 +152,34 @@ TEST(Refine, NoiseFreePredictionsBarelyMove) {
   // OpenCV's +0.25 px SIFT keypoint offset was removed); what is left is keypoint noise.
   EXPECT_LT(worst, 1e-4 * sc.Extent()) << worst << " sim3-aligned ATE " << EvaluateTrajectory(est, sc.poses, true).ate_rmse;
 }
+
+// The same cloud gives the same mesh whatever the process allocated and freed before (a resumed
+// run meshes in a fresh process, an uninterrupted one after the other stages' threads).
+TEST(Mesh, PoissonDoesNotDependOnHeapHistory) {
+  const auto& sc = test::CachedScene(320, 240, 6);
+  Prediction p = test::PredictionFromScene(sc);
+  FuseOptions fo;
+  // A sparse, noisy cloud (as from half-resolution stereo), where the mesher has many choices.
+  PointCloud cloud = VoxelDownsample(FusePrediction(test::FramesOf(sc), p, fo, nullptr), 0.01 * sc.Extent());
+  std::mt19937 noise_rng(3);
+  std::normal_distribution<float> noise(0.f, float(0.002 * sc.Extent()));
+  for (auto& q : cloud.points) q += Eigen::Vector3f(noise(noise_rng), noise(noise_rng), noise(noise_rng));
+  cloud.normals.clear();
+  EstimateNormals(cloud, 20, nullptr);
+  // (Poisson only: CGAL's advancing-front mesher, also behind scale-space, orders its front by
+  // (radius, edge address), which no vertex or cell type can change.)
+  const std::string method = "poisson";
+  MeshOptions mo;
+  const TriangleMesh first = ReconstructSurface(cloud, mo, nullptr);
+  std::mt19937 rng(7);
+  for (int trial = 0; trial < 6; ++trial) {
+    // Leave the heap laid out differently: blocks from 16 B to 1 MB, a random half freed.
+    std::vector<std::vector<char>> junk;
+    for (int i = 0; i < 3000; ++i) junk.emplace_back(16 + rng() % (1u << (4 + rng() % 17)));
+    for (auto& j : junk)
+      if (rng() % 2) std::vector<char>().swap(j);
+    const TriangleMesh again = ReconstructSurface(cloud, mo, nullptr);
+    ASSERT_EQ(again.faces.size(), first.faces.size()) << method << " trial " << trial;
+    EXPECT_TRUE(again.faces == first.faces && again.vertices == first.vertices) << method << " trial " << trial;
+  }
+}

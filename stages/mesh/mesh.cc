@@ -9,7 +9,15 @@
 #include <CGAL/Scale_space_surface_reconstruction_3.h>
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/Random.h>
-#include <CGAL/poisson_surface_reconstruction.h>
+#include <CGAL/IO/facets_in_complex_2_to_triangle_mesh.h>
+#include <CGAL/Implicit_surface_3.h>
+#include <CGAL/Poisson_reconstruction_function.h>
+#include <CGAL/Delaunay_triangulation_3.h>
+#include <CGAL/Delaunay_triangulation_cell_base_with_circumcenter_3.h>
+#include <CGAL/Robust_circumcenter_traits_3.h>
+#include <CGAL/Surface_mesh_cell_base_3.h>
+#include <CGAL/Surface_mesh_vertex_base_3.h>
+#include <CGAL/make_surface_mesh.h>
 #include <CGAL/property_map.h>
 #include <spdlog/spdlog.h>
 
@@ -50,6 +58,56 @@ TriangleMesh FromSurfaceMesh(const SurfaceMesh& sm) {
     if (k == 3) m.faces.push_back(tri);
   }
   return m;
+}
+
+// A vertex or cell base with an insertion counter. CGAL's containers then order and hash handles
+// by insertion order instead of by address (as Mesh_3 does): the surface mesher keeps its
+// refinement queues and facet sets ordered by handles, so with addresses the same input gives
+// another mesh whenever the process's heap is laid out differently (a resumed run, another
+// build), and a resumed run would not reproduce an uninterrupted one.
+template <class Base>
+struct WithTimestamp : Base {
+  using Base::Base;
+  using Has_timestamp = CGAL::Tag_true;
+  template <class Tds>
+  struct Rebind_TDS {
+    using Other = WithTimestamp<typename Base::template Rebind_TDS<Tds>::Other>;
+  };
+  std::size_t time_stamp() const { return time_stamp_; }
+  void set_time_stamp(const std::size_t& ts) { time_stamp_ = ts; }
+
+ private:
+  std::size_t time_stamp_ = std::size_t(-1);
+};
+
+// CGAL's Poisson reconstruction (the steps of poisson_surface_reconstruction_delaunay, spelled
+// out so each can be logged): the implicit function on a refined Delaunay mesh, then the
+// surface mesher on its zero level set inside a sphere around an inner point.
+bool PoissonSurface(const std::vector<PointNormal>& pts, double spacing, const MeshOptions& opt, SurfaceMesh* out) {
+  using Function = CGAL::Poisson_reconstruction_function<Kernel>;
+  using Traits = CGAL::Robust_circumcenter_traits_3<Kernel>;
+  using Vb = WithTimestamp<CGAL::Surface_mesh_vertex_base_3<Traits>>;
+  using Cb = WithTimestamp<CGAL::Delaunay_triangulation_cell_base_with_circumcenter_3<Traits, CGAL::Surface_mesh_cell_base_3<Traits>>>;
+  using Tr = CGAL::Delaunay_triangulation_3<Traits, CGAL::Triangulation_data_structure_3<Vb, Cb>>;
+  using C2t3 = CGAL::Surface_mesh_complex_2_in_triangulation_3<Tr>;
+  using Surface = CGAL::Implicit_surface_3<Kernel, Function>;
+  Function function(pts.begin(), pts.end(), CGAL::First_of_pair_property_map<PointNormal>(), CGAL::Second_of_pair_property_map<PointNormal>());
+  if (!function.compute_implicit_function()) return false;
+  const Point3 inner = function.get_inner_point();
+  const Kernel::Sphere_3 bsphere = function.bounding_sphere();
+  const double radius = std::sqrt(CGAL::to_double(bsphere.squared_radius()));
+  spdlog::debug("mesh: Poisson function on {} vertices, inner point ({:.17g}, {:.17g}, {:.17g}), f = {:.17g}", function.tr().number_of_vertices(),
+                inner.x(), inner.y(), inner.z(), function(inner));
+  const double sphere_radius = 5.0 * radius;
+  const double dichotomy_error = opt.poisson_sm_distance * spacing / 1000.0;
+  Surface surface(function, Kernel::Sphere_3(inner, sphere_radius * sphere_radius), dichotomy_error / sphere_radius);
+  CGAL::Surface_mesh_default_criteria_3<Tr> criteria(opt.poisson_sm_angle, opt.poisson_sm_radius * spacing, opt.poisson_sm_distance * spacing);
+  Tr tr;
+  C2t3 c2t3(tr);
+  CGAL::make_surface_mesh(c2t3, surface, criteria, CGAL::Manifold_with_boundary_tag());
+  if (tr.number_of_vertices() == 0) return false;
+  CGAL::facets_in_complex_2_to_triangle_mesh(c2t3, *out);
+  return true;
 }
 
 // Keeps the largest connected components, drops faces far from the cloud or with long edges,
@@ -208,14 +266,12 @@ TriangleMesh ReconstructSurface(const PointCloud& cloud_in, const MeshOptions& o
       CGAL::get_default_random() = CGAL::Random(attempt);
       std::srand(1u + unsigned(attempt));
       try {
-        ok = CGAL::poisson_surface_reconstruction_delaunay(pts.begin(), pts.end(), CGAL::First_of_pair_property_map<PointNormal>(),
-                                                           CGAL::Second_of_pair_property_map<PointNormal>(), sm,
-                                                           spacing * opt.poisson_spacing_factor * (1.0 + 0.13 * attempt), opt.poisson_sm_angle,
-                                                           opt.poisson_sm_radius, opt.poisson_sm_distance);
+        ok = PoissonSurface(pts, spacing * opt.poisson_spacing_factor * (1.0 + 0.13 * attempt), opt, &sm);
       } catch (const CGAL::Failure_exception& e) {
         why = e.what();
         ok = false;
       }
+      spdlog::debug("mesh: Poisson attempt {} {} ({} faces){}", attempt + 1, ok ? "succeeded" : "failed", sm.number_of_faces(), ok ? "" : ": " + why);
     }
     if (!ok) Fail("", "Poisson reconstruction failed" + (why.empty() ? std::string(" (normals inconsistent?)") : " (" + why + ")"), "try --mesh advancing-front");
     raw = FromSurfaceMesh(sm);
@@ -223,6 +279,8 @@ TriangleMesh ReconstructSurface(const PointCloud& cloud_in, const MeshOptions& o
     std::vector<Point3> pts;
     for (const auto& p : cloud.points) pts.emplace_back(p.x(), p.y(), p.z());
     std::vector<std::array<std::size_t, 3>> facets;
+    // (Its front is a set ordered by (radius, edge address): unlike Poisson, the result can
+    // depend on the heap's layout.)
     CGAL::advancing_front_surface_reconstruction(pts.begin(), pts.end(), std::back_inserter(facets));
     for (const auto& p : cloud.points) raw.vertices.push_back(p);
     for (const auto& f : facets) raw.faces.push_back({int(f[0]), int(f[1]), int(f[2])});
