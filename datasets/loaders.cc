@@ -491,6 +491,7 @@ GroundTruth LoadGroundTruth(const std::string& spec_in, SelectOptions sel) {
   if (fs::exists(spec + "/cameras_sphere.npz")) return LoadDtuNeus(spec, sel);
   if (fs::exists(spec + "/Cameras") || fs::exists(spec + "/cams")) return LoadDtuMvsnet(spec, sel);
   if (fs::exists(spec + "/cameras.txt") || fs::exists(spec + "/cameras.bin")) return LoadColmapModel(spec, sel);
+  if (IsRobovisionCapture(spec)) return LoadRobovision(spec, sel);
   for (const auto& e : fs::directory_iterator(spec)) {
     const std::string n = e.path().filename().string();
     if (n.size() > 8 && n.substr(n.size() - 8) == "_par.txt") return LoadMiddlebury(e.path().string(), sel);

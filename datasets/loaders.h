@@ -29,6 +29,10 @@ GroundTruth LoadTransformsJson(const std::string& path, const SelectOptions& sel
 GroundTruth LoadPlainPoses(const std::string& path, const SelectOptions& sel = {});
 // A COLMAP sparse model folder (cameras/images .txt or .bin) as reference poses.
 GroundTruth LoadColmapModel(const std::string& dir, const SelectOptions& sel = {});
+// Robovision benchmark capture: image_cameraNN.png with HALCON intrinsics_cameraNN.txt and
+// extrinsics_cameraNN.txt, reference.ply as the surface.
+GroundTruth LoadRobovision(const std::string& dir, const SelectOptions& sel = {});
+bool IsRobovisionCapture(const std::string& dir);
 
 // Detects the format of SPEC (a folder or file) and loads it. SPEC may end with
 // "?every=N&frames=a-b" for selection. Throws dage::Error naming SPEC when no format fits.

@@ -14,6 +14,7 @@
 #include "stages/core/classical/patch_match.h"
 #include "stages/eval/metrics.h"
 #include "stages/ingest/ingest.h"
+#include "datasets/intrinsics_spec.h"
 #include "tests/test_util.h"
 
 using namespace dage;
@@ -168,12 +169,46 @@ TEST(ClassicalReal, SevenScenesFiftyFramesWithGivenIntrinsics) {
   ASSERT_EQ(gt.size(), 50u);
   ClassicalOptions opt;
   opt.dense = false;
-  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, &gt.intrinsics[0], nullptr);
+  const KnownIntrinsics known = KnownIntrinsics::Shared(gt.intrinsics[0]);
+  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, &known, nullptr);
   int reg = 0;
   const auto tm = PoseErrors(p, gt, &reg);
   EXPECT_EQ(reg, 50);
   EXPECT_LT(tm.ate_rmse, 0.05) << "ATE " << tm.ate_rmse;
 }
+
+// The Robovision rig captures: 12 grey, dark views on a ring around a small matte object, where
+// COLMAP 3.8 with its defaults builds no model. The rig's intrinsics are given (read from the
+// capture's HALCON files, as --intrinsics CAPTURE does); sparse only.
+class ClassicalRobovision : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(ClassicalRobovision, RegistersTheRingWithRigIntrinsics) {
+  const std::string rel = "datasets/robovision/" + GetParam();
+  DAGE_REQUIRE_SHARED(rel);
+  const std::string dir = test::SharedDir() + "/" + rel;
+  const GroundTruth gt = LoadGroundTruth(dir);
+  ASSERT_EQ(gt.size(), 12u);
+  const KnownIntrinsics known = ParseKnownIntrinsics(dir);
+  ClassicalOptions opt;
+  opt.dense = false;
+  ClassicalReport rep;
+  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, &known, &rep);
+  int reg = 0;
+  const auto tm = PoseErrors(p, gt, &reg);
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const auto& pose : gt.poses) centroid += pose.t / double(gt.size());
+  double radius = 0;
+  for (const auto& pose : gt.poses) radius += (pose.t - centroid).norm() / double(gt.size());
+  std::printf("[ robovision ] %s: %d/12 registered, centre RMSE %.2f mm = %.2f %% of the ring radius (%.1f mm), rotation %.2f deg\n",
+              GetParam().c_str(), reg, 1000 * tm.ate_rmse, 100 * tm.ate_rmse / radius, 1000 * radius, tm.rotation_error_mean_deg);
+  RecordProperty("registered", reg);
+  RecordProperty("centre_rmse_rel_radius", std::to_string(tm.ate_rmse / radius));
+  EXPECT_GE(reg, 10);
+  EXPECT_LT(tm.ate_rmse, 0.03 * radius);
+}
+
+INSTANTIATE_TEST_SUITE_P(Real, ClassicalRobovision, ::testing::Values("2016_10_24__17_44_40", "2016_10_25__12_57_06"),
+                         [](const auto& info) { return "capture_" + info.param.substr(0, 10).replace(4, 1, "").replace(6, 1, ""); });
 
 // Dense depth of the classical core on 7-Scenes frames (intrinsics given) against the raw Kinect
 // depth, one median scale for the sequence, pixels where both are valid.
@@ -183,7 +218,8 @@ DepthMetrics SevenScenesDenseDepth(int every, int last) {
   sel.last = last;
   const GroundTruth gt = Load7Scenes(test::SharedDir() + "/datasets/7scenes-seq", sel);
   ClassicalOptions opt;
-  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, &gt.intrinsics[0], nullptr);
+  const KnownIntrinsics known = KnownIntrinsics::Shared(gt.intrinsics[0]);
+  const Prediction p = RunClassicalCore(FramesFromGroundTruth(gt), opt, &known, nullptr);
   for (size_t i = 0; i < p.frames.size(); ++i) EXPECT_TRUE(p.frames[i].registered) << gt.names[i];
   const std::vector<cv::Mat> pd = DepthMaps(p), gd = gt.depth;
   const auto dm = EvaluateDepth(pd, gd, false, 1.25);
@@ -230,6 +266,17 @@ TEST(ClassicalDegenerate, IdenticalFrames) {
   const auto& sc = test::CachedScene(320, 240, 10);
   const std::string e = CoreError(test::FramesFromImages({sc.images[2], sc.images[2].clone(), sc.images[2].clone()}));
   EXPECT_NE(e.find("parallax"), std::string::npos) << e;
+}
+
+// Views of two unrelated scenes: nothing matches, and the error says so (not "parallax").
+TEST(ClassicalDegenerate, NoVerifiedPairIsNamedAsSuch) {
+  const auto& a = test::CachedScene(320, 240, 10);
+  SyntheticOptions o;
+  o.width = 320; o.height = 240; o.focal = 262.5; o.num_frames = 2; o.seed = 99;
+  const SyntheticScene b = GenerateSyntheticScene(o);
+  const std::string e = CoreError(test::FramesFromImages({a.images[0], b.images[0]}));
+  EXPECT_NE(e.find("could be matched"), std::string::npos) << e;
+  EXPECT_EQ(e.find("parallax"), std::string::npos) << e;
 }
 
 TEST(ClassicalDegenerate, PureRotation) {

@@ -3,9 +3,11 @@
 
 #include <cmath>
 #include <fstream>
+#include <sstream>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
 
+#include "datasets/intrinsics_spec.h"
 #include "datasets/loaders.h"
 #include "fusion/alignment.h"
 #include "base/error.h"
@@ -157,6 +159,58 @@ TEST(Loaders, DtuCamFixture) {
   ASSERT_EQ(gt.size(), 1u);
   EXPECT_NEAR(gt.intrinsics[0].fx, 2892.33, 1e-9);
   EXPECT_LT((gt.poses[0].t - Eigen::Vector3d(-0.1, -0.2, -0.3)).norm(), 1e-12);
+}
+
+TEST(Loaders, RobovisionFixtureAndItsIntrinsicsForReconstruction) {
+  test::TempDir t("robovision");
+  auto halcon = [](double focus, double cx) {
+    std::ostringstream s;
+    s << "ParGroup: Camera: Parameter;\n\t\"Internal camera parameters\";\n\nFocus:foc:\t" << focus << ";\n\tDOUBLE:0.0:;\n"
+      << "Poly1:poly1:\t0;\nSx:sx:\t5e-06;\nSy:sy:\t5.5e-06;\nCx:cx:\t" << cx << ";\nCy:cy:\t490.5;\n"
+      << "ImageWidth:imgw:\t1280;\nImageHeight:imgh:\t1024;\n";
+    return s.str();
+  };
+  std::ofstream(t / "intrinsics_camera01.txt") << halcon(0.0165, 660);
+  std::ofstream(t / "intrinsics_camera02.txt") << halcon(0.0170, 650);
+  // Camera 1 looks along +z from (0, 0, -0.2); camera 2 is turned 90 degrees about y.
+  std::ofstream(t / "extrinsics_camera01.txt") << "1 0 0 0  0 1 0 0  0 0 1 -0.2\n";
+  std::ofstream(t / "extrinsics_camera02.txt") << "0 0 -1 0.2  0 1 0 0  1 0 0 0\n";
+  const GroundTruth gt = LoadGroundTruth(t.path());
+  ASSERT_EQ(gt.size(), 2u);
+  EXPECT_EQ(gt.names[1], "image_camera02.png");
+  EXPECT_NEAR(gt.intrinsics[0].fx, 3300.0, 1e-9);
+  EXPECT_NEAR(gt.intrinsics[0].fy, 3000.0, 1e-9);
+  EXPECT_NEAR(gt.intrinsics[1].cx, 650.0, 1e-12);
+  EXPECT_LT((gt.poses[0].t - Eigen::Vector3d(0, 0, -0.2)).norm(), 1e-12);
+  EXPECT_LT((gt.poses[1].R * Eigen::Vector3d::UnitZ() - Eigen::Vector3d(-1, 0, 0)).norm(), 1e-12);
+  // The capture as --intrinsics: per image, by name and by stem.
+  const KnownIntrinsics k = ParseKnownIntrinsics(t.path());
+  ASSERT_TRUE(k.PerImage());
+  EXPECT_NEAR(k.For("image_camera02.png", 1280, 1024)->fx, 3400.0, 1e-9);
+  EXPECT_NEAR(k.For("image_camera01", 640, 512)->fx, 1650.0, 1e-9);  // rescaled to a half-size frame
+  EXPECT_FALSE(k.For("image_camera03.png", 1280, 1024).has_value());
+}
+
+TEST(Loaders, IntrinsicsSpecForms) {
+  test::TempDir t("intr");
+  EXPECT_TRUE(ParseKnownIntrinsics("585,586,320,240").shared.has_value());
+  std::ofstream(t / "one.txt") << "585 586 320 240 640 480\n";
+  const KnownIntrinsics one = ParseKnownIntrinsics(t / "one.txt");
+  ASSERT_TRUE(one.shared.has_value());
+  EXPECT_NEAR(one.For("x.png", 320, 240)->fx, 292.5, 1e-12);
+  // A rig file: names may start with digits; comments and blank lines are skipped.
+  std::ofstream(t / "rig.txt") << "# name fx fy cx cy\n0001.png 500 501 320 240\n\nleft.jpg 700 700 310 250 # the other camera\n";
+  const KnownIntrinsics rig = ParseKnownIntrinsics(t / "rig.txt");
+  ASSERT_TRUE(rig.PerImage());
+  EXPECT_NEAR(rig.For("0001.png", 640, 480)->fy, 501.0, 1e-12);
+  EXPECT_NEAR(rig.For("left.jpg", 640, 480)->cx, 310.0, 1e-12);
+  std::ofstream(t / "bad.txt") << "0001.png 500 501\n";
+  try {
+    ParseKnownIntrinsics(t / "bad.txt");
+    ADD_FAILURE() << "a short rig line was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.txt:1"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Loaders, TumFixture) {

@@ -233,7 +233,7 @@ TEST(Cli, BadOptionValuesNameTheOption) {
   test::TempDir t("badopt");
   std::string out;
   EXPECT_EQ(test::RunDage("reconstruct " + Images() + " -o " + (t / "a") + " --intrinsics " + t.path(), &out), 2) << out;
-  EXPECT_NE(out.find("is a folder"), std::string::npos) << out;
+  EXPECT_NE(out.find("matches no known ground-truth layout"), std::string::npos) << out;  // a folder is read as a dataset
   EXPECT_EQ(test::RunDage("reconstruct " + Images() + " -o " + (t / "a") + " --PatchMatch.scale abc", &out), 2) << out;
   EXPECT_NE(out.find("--PatchMatch.scale"), std::string::npos) << out;
   EXPECT_EQ(test::RunDage("reconstruct " + Images() + " -o " + (t / "a") + " --mesh cubes", &out), 2) << out;

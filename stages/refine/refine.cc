@@ -62,14 +62,19 @@ RefineReport RefinePrediction(const std::vector<Frame>& frames, Prediction& pred
     }
   rep.pairs = int(pairs.size());
   std::vector<ImageFeatures> feats(reg.size());
+  // Refinement wants precise tracks more than many: no adaptive detection (weaker keypoints) and
+  // no guided matching (it adds matches that are less precisely localised; measured on the
+  // noise-free synthetic refine case, the worst camera moved 0.8 -> 1.9 mm with it).
   FeatureOptions fo;
   fo.max_features = opt.max_features;
+  fo.min_features_per_megapixel = 0;
 #pragma omp parallel for schedule(dynamic, 1)
   for (int k = 0; k < int(reg.size()); ++k) feats[k] = ExtractFeatures(frames[reg[k]].image, fo);
   std::vector<Eigen::Matrix3d> K(reg.size());
   for (size_t k = 0; k < reg.size(); ++k) K[k] = full[reg[k]].K();
   MatchingOptions mo;
   mo.ratio = opt.ratio;
+  mo.guided_max_inliers = 0;
   const auto verified = MatchAndVerify(feats, pairs, K, true, mo);
   SfmReconstruction r;
   r.images.resize(reg.size());

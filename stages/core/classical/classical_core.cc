@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <array>
 #include <map>
 
 #include "base/progress.h"
@@ -12,12 +13,13 @@
 #include "stages/core/classical/features.h"
 #include "stages/core/classical/incremental_mapper.h"
 #include "stages/core/classical/matching.h"
+#include "stages/core/classical/model_checks.h"
 #include "stages/core/classical/depth_prior.h"
 #include "stages/core/classical/patch_match.h"
 
 namespace dage {
 
-Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const Intrinsics* known_intrinsics,
+Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                             ClassicalReport* report) {
   const auto t0 = std::chrono::steady_clock::now();
   const int n = int(frames.size());
@@ -32,7 +34,10 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     }
   }
   int textured = 0;
-  for (const auto& f : feats) textured += f.keypoints.size() >= 100;
+  for (int i = 0; i < n; ++i) {
+    textured += feats[i].keypoints.size() >= 100;
+    spdlog::debug("features: {} keypoints in {} (contrast threshold {:.4g})", feats[i].keypoints.size(), frames[i].name, feats[i].contrast_threshold);
+  }
   if (textured < 2) Fail("", "fewer than 2 frames have enough texture for features (" + std::to_string(textured) + " of " + std::to_string(n) + ")",
                          "give textured, focused photos");
 
@@ -49,15 +54,27 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     return c;
   };
   const bool per_frame_camera = FramesHaveSeveralCameras(frames);
-  if (known_intrinsics && per_frame_camera)
-    Fail("--intrinsics", "gives one fixed camera, but the frames have several (--camera per-frame)", "drop one of them");
+  if (known_intrinsics && known_intrinsics->shared && per_frame_camera)
+    Fail("--intrinsics", "gives one fixed camera, but the frames have several (--camera per-frame)", "give a rig file with one line per image");
   if (known_intrinsics) {
-    const Intrinsics in = known_intrinsics->At(frames[0].width, frames[0].height);
-    SfmCamera c;
-    c.f = 0.5 * (in.fx + in.fy);
-    c.cx = in.cx;
-    c.cy = in.cy;
-    cams.push_back(c);
+    // One camera per distinct intrinsics (a rig file naming the same values twice shares one).
+    std::map<std::array<double, 3>, int> index_of;
+    for (int i = 0; i < n; ++i) {
+      const auto in = known_intrinsics->For(frames[i].name, frames[i].width, frames[i].height);
+      if (!in) Fail(frames[i].name, "has no intrinsics in the given rig", "add a line for it to the --intrinsics file");
+      SfmCamera c;
+      c.f = 0.5 * (in->fx + in->fy);
+      c.cx = in->cx;
+      c.cy = in->cy;
+      const std::array<double, 3> key{c.f, c.cx, c.cy};
+      const auto it = index_of.find(key);
+      if (it != index_of.end()) {
+        cam_of[i] = it->second;
+        continue;
+      }
+      cam_of[i] = index_of[key] = int(cams.size());
+      cams.push_back(c);
+    }
     focal_known = true;
   } else if (per_frame_camera) {
     focal_known = true;
@@ -113,6 +130,9 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   MapperReport mrep;
   SfmReconstruction rec = RunIncrementalMapper(feats, verified, cams, cam_of, mo, names, &mrep);
   if (mrep.registered < 2) Fail("", "structure from motion registered fewer than 2 frames", "give more overlapping images");
+  if (const ModelCheck check = CheckModel(rec, mo, names); !check.ok)
+    Fail("", "the sparse model fails its checks: " + check.reason,
+         "give more overlapping views or --intrinsics (the thresholds are --Mapper.check_*)");
   const auto t1 = std::chrono::steady_clock::now();
 
   Prediction pred;
@@ -170,8 +190,13 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     report->mean_track_length = mrep.mean_track_length;
     report->seconds_sparse = std::chrono::duration<double>(t1 - t0).count();
     report->seconds_dense = std::chrono::duration<double>(t2 - t1).count();
+    for (int i = 0; i < n; ++i) report->features_per_image[frames[i].name] = int(feats[i].keypoints.size());
   }
-  for (int i : mrep.unregistered) spdlog::warn("classical: frame '{}' could not be registered and is left out", names[i]);
+  if (!mrep.unregistered.empty()) {
+    std::string missing;
+    for (int i : mrep.unregistered) missing += (missing.empty() ? "" : ", ") + names[i];
+    spdlog::warn("partial model: {} of {} frames registered; missing: {}", mrep.registered, n, missing);
+  }
   return pred;
 }
 

@@ -1,9 +1,11 @@
 // The classical (weights-free) core: SIFT, matching, incremental SfM with Ceres BA, then
 // multi-view PatchMatch stereo, filling the Prediction contract.
 #pragma once
+#include <map>
 #include <string>
 #include <vector>
 
+#include "datasets/intrinsics_spec.h"
 #include "scene/frame.h"
 #include "scene/prediction.h"
 #include "stages/core/classical/options.h"
@@ -18,10 +20,11 @@ struct ClassicalReport {
   int points = 0;
   double mean_track_length = 0;
   double seconds_sparse = 0, seconds_dense = 0;
+  std::map<std::string, int> features_per_image;
 };
 
-// known_intrinsics (may be null): one fixed camera for every frame, at any resolution of the frames.
-Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const Intrinsics* known_intrinsics,
+// known_intrinsics (may be null): fixed cameras, one for every frame or one per image.
+Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                             ClassicalReport* report);
 
 }  // namespace dage

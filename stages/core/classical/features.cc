@@ -18,16 +18,29 @@ ImageFeatures ExtractFeatures(const cv::Mat& rgb, const FeatureOptions& opt) {
   }
   // Ask for more than needed, then keep the strongest: OpenCV's nfeatures cut happens before
   // duplicate orientations are added.
-  auto sift = cv::SIFT::create(0, 3, opt.contrast_threshold, opt.edge_threshold, 1.6);
+  // Adaptive detection: the contrast threshold is absolute (intensity units), so a dark or
+  // low-contrast image (machine-vision grey, a matte object) yields few keypoints at the default.
+  // It is halved until min_features_per_megapixel are found or min_contrast_threshold is reached.
+  // The target grows with the image area (a 640x480 image needs fewer than a 12 MP one).
+  const double target = std::min(opt.min_features_per_megapixel * gray.total() * 1e-6, 0.5 * opt.max_features);
+  double threshold = opt.contrast_threshold;
   std::vector<cv::KeyPoint> kps;
+  cv::Ptr<cv::SIFT> sift;
+  for (;;) {
+    sift = cv::SIFT::create(0, 3, threshold, opt.edge_threshold, 1.6);
+    kps.clear();
+    sift->detect(gray, kps);
+    if (double(kps.size()) >= target || threshold * 0.5 < opt.min_contrast_threshold * (1 - 1e-9)) break;
+    threshold *= 0.5;
+  }
   cv::Mat desc;
-  sift->detect(gray, kps);
   if (int(kps.size()) > opt.max_features) {
     std::stable_sort(kps.begin(), kps.end(), [](const cv::KeyPoint& a, const cv::KeyPoint& b) { return a.response > b.response; });
     kps.resize(opt.max_features);
   }
   sift->compute(gray, kps, desc);
   ImageFeatures f;
+  f.contrast_threshold = threshold;
   f.descriptors.create(desc.rows, 128, CV_32F);
   for (int i = 0; i < desc.rows; ++i) {
     const float* src = desc.ptr<float>(i);

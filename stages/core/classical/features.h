@@ -13,6 +13,7 @@ struct ImageFeatures {
   std::vector<float> scales;               // keypoint size (pixels)
   cv::Mat descriptors;                     // N x 128 CV_32F, root-SIFT (unit L2 norm)
   std::vector<cv::Vec3b> colors;           // RGB at the keypoint
+  double contrast_threshold = 0;           // the SIFT contrast threshold the adaptive detection ended at
 };
 
 // Systematic offset of OpenCV SIFT keypoint positions (pixels, both axes), removed by ExtractFeatures.

@@ -183,6 +183,7 @@ struct InitCandidate {
   double median_angle_deg = 0;
   int inliers = 0;
   double homography_ratio = 0;  // homography inliers / essential-matrix inliers
+  bool degenerate_homography = false;  // no two-view model, and a homography explains most matches
 };
 
 bool TwoView(const SfmReconstruction& r, const VerifiedPair& p, InitCandidate* out) {
@@ -198,14 +199,18 @@ bool TwoView(const SfmReconstruction& r, const VerifiedPair& p, InitCandidate* o
   if (a.size() < 8) return false;
   cv::Mat mask;
   const double thr = 2.0 / std::sqrt(ci.f * cj.f);
-  cv::Mat E = cv::findEssentialMat(a, b, cv::Mat::eye(3, 3, CV_64F), cv::RANSAC, 0.9999, thr, mask);
-  if (E.rows != 3 || E.cols != 3) return false;
-  // A pair that one homography explains (pure rotation, or a single plane) fixes no depth:
-  // COLMAP's initial-pair rule rejects it the same way.
+  // A pair that one homography explains (pure rotation, identical frames, a single plane) fixes
+  // no depth: COLMAP's initial-pair rule rejects it the same way. Measured before the essential
+  // matrix, which such a pair leaves degenerate.
   cv::Mat hmask;
   cv::Mat H = cv::findHomography(a, b, cv::RANSAC, thr * 2, hmask, 2000, 0.999);
+  const int h_inliers = H.empty() ? 0 : cv::countNonZero(hmask);
+  out->homography_ratio = double(h_inliers) / a.size();
+  cv::Mat E = cv::findEssentialMat(a, b, cv::Mat::eye(3, 3, CV_64F), cv::RANSAC, 0.9999, thr, mask);
+  out->degenerate_homography = out->homography_ratio > 0.5;  // if no two-view model follows, this is why
+  if (E.rows != 3 || E.cols != 3) return false;
   const int e_inliers = cv::countNonZero(mask);
-  out->homography_ratio = H.empty() ? 0.0 : double(cv::countNonZero(hmask)) / std::max(1, e_inliers);
+  out->homography_ratio = double(h_inliers) / std::max(1, e_inliers);
   cv::Mat R, t;
   const int good = cv::recoverPose(E, a, b, cv::Mat::eye(3, 3, CV_64F), R, t, mask);
   if (good < 30) return false;
@@ -302,7 +307,7 @@ bool RegisterFromPair(SfmReconstruction& r, int i, const std::vector<VerifiedPai
 IncrementalMapper::IncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
                                      const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
                                      const MapperOptions& opt, const std::vector<std::string>& names)
-    : pairs_(pairs), opt_(opt), names_(names), n_(int(feats.size())), failures_(feats.size(), 0) {
+    : pairs_(pairs), opt_(opt), names_(names), n_(int(feats.size())), failures_(feats.size(), 0), retries_left_(2 * int(feats.size())) {
   r_.cameras = cameras;
   r_.images.resize(n_);
   r_.keypoints.resize(n_);
@@ -334,20 +339,39 @@ void IncrementalMapper::InitializeFromBestPair() {
   int init = -1;
   InitCandidate best;
   double best_angle_seen = 0;
+  // Why candidates failed, so the error names the real cause.
+  int no_two_view = 0, homography = 0, low_parallax = 0;
+  size_t most_matches = 0;
+  for (const auto& p : pairs_) most_matches = std::max(most_matches, p.matches.size());
   for (int k = 0; k < std::min<int>(order.size(), 60); ++k) {
     InitCandidate c;
-    if (!TwoView(r_, pairs_[order[k]], &c)) continue;
-    if (c.homography_ratio > opt_.init_max_homography_ratio) continue;
+    if (!TwoView(r_, pairs_[order[k]], &c)) {
+      ++(c.degenerate_homography ? homography : no_two_view);
+      continue;
+    }
+    if (c.homography_ratio > opt_.init_max_homography_ratio) { ++homography; continue; }
     best_angle_seen = std::max(best_angle_seen, c.median_angle_deg);
     if (c.median_angle_deg >= opt_.init_min_angle_deg) {
       init = order[k];
       best = c;
       break;
     }
+    ++low_parallax;
   }
-  if (init < 0)
+  if (init < 0) {
+    const std::string pairs_text = std::to_string(pairs_.size()) + " verified pair" + (pairs_.size() == 1 ? "" : "s");
+    if (pairs_.empty())
+      Fail("", "no image pair passed geometric verification, so there is no initial model",
+           "give overlapping, textured views (lower --Features.min_contrast_threshold, give --intrinsics, or add views between these)");
+    if (low_parallax == 0 && homography == 0)
+      Fail("", pairs_text + ", none with enough inliers for a two-view model (most: " + std::to_string(most_matches) + " matches)",
+           "give overlapping, textured views (or --intrinsics, which verification then uses)");
+    if (low_parallax == 0)
+      Fail("", "no image pair has parallax: each of the " + pairs_text + " is explained by a homography (rotation in place, identical frames, or a single plane)",
+           "move the camera between shots");
     Fail("", "no image pair has enough parallax for an initial model (largest median angle " + std::to_string(best_angle_seen) +
              " deg; pure rotation or identical frames?)", "move the camera between shots");
+  }
   const auto& p = pairs_[init];
   r_.images[p.i].registered = r_.images[p.j].registered = true;
   r_.images[p.i].q = Eigen::Quaterniond::Identity();
@@ -472,6 +496,14 @@ void IncrementalMapper::TriangulateAndAdjust() {
     bundle_.max_iterations = reg <= 20 ? opt_.ba_max_iterations : 25;
     BundleAdjust(r_, bundle_);
     since_global_ = 0;
+    // The model grew and moved: images that failed before (too few or inconsistent 2D-3D
+    // correspondences, a loop not yet closed) are tried again, as COLMAP does. Bounded, since
+    // an image taken out again could otherwise come back forever.
+    if (retries_left_ > 0) {
+      --retries_left_;
+      for (int i = 0; i < n_; ++i)
+        if (!r_.images[i].registered) failures_[i] = 0;
+    }
   }
   FilterObservations(r_, opt_);
   Retriangulate(r_, opt_);

@@ -59,6 +59,7 @@ class IncrementalMapper {
   int n_ = 0;
   std::vector<int> failures_;
   int since_global_ = 0;
+  int retries_left_ = 0;  // how often failed images may still be retried after a global adjustment
   BundleOptions bundle_;
 };
 

@@ -4,7 +4,9 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <map>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
@@ -34,6 +36,63 @@ std::vector<std::pair<int, int>> MutualRatioMatches(cv::flann::Index& ia, cv::fl
     if (i_ba.at<int>(j, 0) != r) continue;
     if (d_ba.at<float>(j, 0) > r2 * d_ba.at<float>(j, 1)) continue;
     out.emplace_back(r, j);
+  }
+  return out;
+}
+
+// Guided matching (as COLMAP's guided_matching): with the pair's epipolar geometry known, each
+// keypoint is compared only with the keypoints of the other image within max_error_px of its
+// epipolar line (checked both ways), and the ratio and mutual tests run among those. Far fewer
+// candidates compete, so a view change that defeats the global ratio test (30 degrees around a
+// rounded, weakly textured object) still yields matches, and tracks reach a third view.
+std::vector<std::pair<int, int>> GuidedMatches(const ImageFeatures& fa, const ImageFeatures& fb, const Eigen::Matrix3d& F, double max_error_px,
+                                               double ratio) {
+  const int na = int(fa.keypoints.size()), nb = int(fb.keypoints.size());
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  // Best and second-best descriptor distances (squared) per keypoint, within the band.
+  std::vector<int> best_a(na, -1), best_b(nb, -1);
+  std::vector<float> d1a(na, kInf), d2a(na, kInf), d1b(nb, kInf), d2b(nb, kInf);
+  std::vector<Eigen::Vector3d> xb(nb);
+  for (int k = 0; k < nb; ++k) xb[k] = fb.keypoints[k].homogeneous();
+  auto offer = [](int cand, float d, int* best, float* d1, float* d2) {
+    if (d < *d1) {
+      *d2 = *d1;
+      *d1 = d;
+      *best = cand;
+    } else if (d < *d2) {
+      *d2 = d;
+    }
+  };
+  const Eigen::Matrix3d Ft = F.transpose();
+  for (int a = 0; a < na; ++a) {
+    const Eigen::Vector3d xa = fa.keypoints[a].homogeneous();
+    Eigen::Vector3d l = F * xa;  // epipolar line of a in image b
+    const double ln = std::hypot(l.x(), l.y());
+    if (ln < 1e-12) continue;
+    l /= ln;
+    const float* da = fa.descriptors.ptr<float>(a);
+    for (int b = 0; b < nb; ++b) {
+      if (std::abs(l.dot(xb[b])) > max_error_px) continue;
+      Eigen::Vector3d lb = Ft * xb[b];  // epipolar line of b in image a
+      const double lbn = std::hypot(lb.x(), lb.y());
+      if (lbn < 1e-12 || std::abs(lb.dot(xa)) > max_error_px * lbn) continue;
+      const float* db = fb.descriptors.ptr<float>(b);
+      float d = 0;
+      for (int c = 0; c < 128; ++c) {
+        const float e = da[c] - db[c];
+        d += e * e;
+      }
+      offer(b, d, &best_a[a], &d1a[a], &d2a[a]);
+      offer(a, d, &best_b[b], &d1b[b], &d2b[b]);
+    }
+  }
+  const float r2 = float(ratio * ratio);
+  std::vector<std::pair<int, int>> out;
+  for (int a = 0; a < na; ++a) {
+    const int b = best_a[a];
+    if (b < 0 || best_b[b] != a) continue;
+    if (d1a[a] > r2 * d2a[a] || d1b[b] > r2 * d2b[b]) continue;
+    out.emplace_back(a, b);
   }
   return out;
 }
@@ -151,8 +210,18 @@ std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats
     result[p].j = j;
     for (size_t k = 0; k < m.size(); ++k)
       if (mask.at<uchar>(int(k))) result[p].matches.push_back(m[k]);
+    const size_t verified = result[p].matches.size();
+    // (Only with known focal lengths: a fundamental matrix from few inliers is loose enough
+    // for wrong matches to fit its epipolar lines.)
+    if (focal_known && int(verified) >= opt.min_inliers && int(verified) < opt.guided_max_inliers) {
+      // The guided matches replace the verified ones (they include them, up to a few that lose
+      // the ratio test against a closer neighbour on the line).
+      auto guided = GuidedMatches(feats[i], feats[j], result[p].F, opt.max_error_px, opt.ratio);
+      if (guided.size() > verified) result[p].matches = std::move(guided);
+    }
     keep[p] = int(result[p].matches.size()) >= opt.min_inliers;
-    spdlog::debug("match {}-{}: {} putative, {} inliers, {} homography", i, j, m.size(), result[p].matches.size(), result[p].homography_inliers);
+    spdlog::debug("match {}-{}: {} putative, {} inliers, {} after guided matching, {} homography", i, j, m.size(), verified, result[p].matches.size(),
+                  result[p].homography_inliers);
   }
   std::vector<VerifiedPair> out;
   for (size_t p = 0; p < pairs.size(); ++p)

@@ -12,9 +12,13 @@ struct FeatureOptions {
   double contrast_threshold = 0.02;
   double edge_threshold = 10.0;
   int max_image_size = 3200;
+  double min_features_per_megapixel = 1500;
+  double min_contrast_threshold = 0.0025;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(max_features, "count", "SIFT keypoints kept per image (strongest first)");
     DAGE_OPTION(contrast_threshold, "", "OpenCV SIFT contrast threshold (lower finds more on weak texture)");
+    DAGE_OPTION(min_features_per_megapixel, "1/MP", "Adaptive detection: an image with fewer keypoints (at most max_features / 2) is detected again at half the contrast threshold (0: off)");
+    DAGE_OPTION(min_contrast_threshold, "", "Adaptive detection: the contrast threshold is not lowered below this");
     DAGE_OPTION(edge_threshold, "", "OpenCV SIFT edge threshold");
     DAGE_OPTION(max_image_size, "px", "Images with a longer side are downscaled for extraction");
   }
@@ -30,6 +34,7 @@ struct MatchingOptions {
   int min_inliers = 20;
   double max_error_px = 2.0;
   double confidence = 0.9999;
+  int guided_max_inliers = 300;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(mode, "auto|exhaustive|sequential", "Which image pairs are matched");
     DAGE_OPTION(exhaustive_max_frames, "count", "auto: exhaustive up to this many frames, else sequential");
@@ -40,6 +45,7 @@ struct MatchingOptions {
     DAGE_OPTION(min_inliers, "count", "Verified inliers needed to keep a pair");
     DAGE_OPTION(max_error_px, "px", "RANSAC epipolar threshold");
     DAGE_OPTION(confidence, "probability", "RANSAC confidence");
+    DAGE_OPTION(guided_max_inliers, "count", "With known focal lengths, essential-matrix pairs with fewer inliers are matched again along their epipolar lines (0: off)");
   }
 };
 
@@ -57,6 +63,9 @@ struct MapperOptions {
   int principal_point_min_images = 8;
   double principal_point_max_shift = 0.1;
   int min_track_length = 2;
+  double check_min_registered_share = 0.5;
+  double check_min_front_share = 0.95;
+  double check_max_rmse_px = 2.0;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(init_min_angle_deg, "deg", "Median triangulation angle required for the initial pair");
     DAGE_OPTION(init_max_homography_ratio, "fraction", "Initial pair: rejected when a homography explains this share of inliers");
@@ -71,6 +80,9 @@ struct MapperOptions {
     DAGE_OPTION(principal_point_min_images, "count", "Principal point refined only with at least this many registered images");
     DAGE_OPTION(principal_point_max_shift, "fraction", "Principal point reverted when it moves more than this fraction of the image");
     DAGE_OPTION(min_track_length, "count", "Observations per kept 3D point");
+    DAGE_OPTION(check_min_registered_share, "fraction", "Model check: a model with a smaller share of the frames registered is an error");
+    DAGE_OPTION(check_min_front_share, "fraction", "Model check: each registered frame must see at least this share of its points in front of it");
+    DAGE_OPTION(check_max_rmse_px, "px", "Model check: largest accepted reprojection RMSE of the final model");
   }
 };
 
