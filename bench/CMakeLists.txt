@@ -6,3 +6,6 @@ if(DAGE_WITH_TORCH)
   target_link_libraries(dage_net_bench PRIVATE benchmark::benchmark dage_net)
   target_compile_definitions(dage_net_bench PRIVATE DAGE_BENCH_SHARED_DIR="${DAGE_SHARED_DIR}")
 endif()
+# Registration against texture strength, next to COLMAP 3.8 (a program, not a timing benchmark).
+add_executable(texture_ring texture_ring.cc)
+target_link_libraries(texture_ring PRIVATE dage_core_classical dage_datasets dage_eval spdlog::spdlog)

@@ -58,7 +58,8 @@ double ValueNoise(const Eigen::Vector3d& p, int salt) {
 
 // Solid texture: multi-octave value noise (3 to 50 cycles per metre) modulating a per-texture
 // palette, with a hard-edged cell layer so SIFT finds corners at several scales.
-Eigen::Vector3d Texture(const Eigen::Vector3d& p, int tex) {
+// strength < 1 pulls the luminance and hue modulation towards their means (weaker texture).
+Eigen::Vector3d Texture(const Eigen::Vector3d& p, int tex, double strength) {
   static const double palette[8][3] = {{0.85, 0.55, 0.35}, {0.35, 0.6, 0.85}, {0.55, 0.8, 0.4}, {0.85, 0.8, 0.45},
                                        {0.75, 0.45, 0.75}, {0.5, 0.75, 0.75}, {0.9, 0.6, 0.6}, {0.6, 0.6, 0.9}};
   double n = 0, amp = 0.5, freq = 3.0;
@@ -69,11 +70,13 @@ Eigen::Vector3d Texture(const Eigen::Vector3d& p, int tex) {
   }
   n /= 1.17;
   const double cell = Lattice(int(std::floor(p.x() * 9)), int(std::floor(p.y() * 9)), int(std::floor(p.z() * 9)), tex + 101);
-  const double hue = ValueNoise(p * 1.7, tex + 55);
+  double hue = ValueNoise(p * 1.7, tex + 55);
+  if (strength != 1.0) hue = 0.5 + strength * (hue - 0.5);
   const double* a = palette[tex % 8];
   const double* b = palette[(tex + 3) % 8];
   Eigen::Vector3d base(a[0] * (1 - hue) + b[0] * hue, a[1] * (1 - hue) + b[1] * hue, a[2] * (1 - hue) + b[2] * hue);
-  const double l = std::clamp(0.15 + 1.1 * n * (0.6 + 0.5 * cell), 0.0, 1.3);
+  double l = std::clamp(0.15 + 1.1 * n * (0.6 + 0.5 * cell), 0.0, 1.3);
+  if (strength != 1.0) l = 0.65 + strength * (l - 0.65);  // (exactly the old texture at 1)
   return base * l;
 }
 
@@ -309,7 +312,7 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
             if (!std::isfinite(t2)) continue;
             const Eigen::Vector3d x = P.t + t2 * d2;
             const double shade = 0.6 + 0.4 * std::max(0.0, -n2.dot(light));
-            col += Texture(x, sc.primitives[hit].texture) * shade;
+            col += Texture(x, sc.primitives[hit].texture, opt.texture_strength) * shade;
           }
         col /= ss * ss;
         cv::Vec3b& px = img.at<cv::Vec3b>(v, u);
@@ -384,7 +387,8 @@ void WriteSyntheticScene(const SyntheticScene& sc, const std::string& dir) {
   j["intrinsics"] = ToJson(sc.intrinsics);
   j["extent"] = sc.Extent();
   j["options"] = {{"seed", sc.options.seed}, {"num_frames", sc.options.num_frames}, {"width", sc.options.width},
-                  {"height", sc.options.height}, {"focal", sc.options.focal}, {"trajectory", int(sc.options.trajectory)}};
+                  {"height", sc.options.height}, {"focal", sc.options.focal}, {"trajectory", int(sc.options.trajectory)},
+                  {"orbit_arc_deg", sc.options.orbit_arc_deg}, {"texture_strength", sc.options.texture_strength}};
   j["frames"] = nlohmann::json::array();
   for (size_t i = 0; i < sc.images.size(); ++i) {
     char name[32];

@@ -32,6 +32,7 @@ struct SyntheticOptions {
   int supersampling = 2;           // rays per pixel side for the colour image
   double surface_sample_spacing = 0.01;  // metres between GT surface samples
   bool occluding_wall = false;     // adds a free-standing wall between cameras and objects (occlusion tests)
+  double texture_strength = 1.0;   // contrast of the surface textures: 1 full, 0 flat colour (weak-texture tests)
 };
 
 // A scene primitive in world coordinates (world: x right, y down, z forward; floor at y = +1.2).

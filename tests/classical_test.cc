@@ -146,6 +146,28 @@ TEST(ClassicalSynthetic, PosesAndDenseDepth) {
   EXPECT_GE(dm.coverage, 0.80);
 }
 
+// A closed ring of 12 views at one height (30 degree steps), focal unknown: the principal point
+// is refined in the last adjustment but cy trades against a common tilt of every camera there,
+// so without its prior the cameras came out tilted by 5 degrees with their centres right.
+TEST(ClassicalSynthetic, RingAtOneHeightKeepsItsOrientation) {
+  SyntheticOptions so;
+  so.num_frames = 12;
+  so.orbit_arc_deg = 330;
+  const SyntheticScene sc = GenerateSyntheticScene(so);
+  ClassicalOptions opt;
+  opt.dense = false;
+  ClassicalReport rep;
+  const Prediction p = RunClassicalCore(test::FramesFromImages(sc.images), opt, nullptr, &rep);
+  std::vector<Pose> est;
+  for (const auto& f : p.frames) est.push_back(f.pose);
+  ASSERT_EQ(rep.registered, 12);
+  const auto tm = EvaluateTrajectory(est, sc.poses, true);
+  std::printf("[ ring ] centre RMSE %.5f of the extent, rotation error %.3f deg\n", tm.ate_rmse / sc.Extent(), tm.rotation_error_mean_deg);
+  EXPECT_LT(tm.rotation_error_mean_deg, 0.2);
+  EXPECT_LT(tm.ate_rmse, 0.002 * sc.Extent());
+  EXPECT_NEAR(p.frames[0].intrinsics.cy, sc.intrinsics.cy, 5.0);
+}
+
 TEST(ClassicalReal, TempleSparseRing) {
   DAGE_REQUIRE_SHARED("datasets/templeSparseRing");
   const GroundTruth gt = LoadGroundTruth(test::SharedDir() + "/datasets/templeSparseRing");

@@ -23,7 +23,7 @@ inline bool HaveShared(const std::string& rel) { return std::filesystem::exists(
   do {                                                                                                   \
     if (!::dage::test::HaveShared(rel)) {                                                                \
       std::fprintf(stderr, "\n*** SKIPPED: %s/%s is absent; this test needs it ***\n\n",                 \
-                   ::dage::test::SharedDir().c_str(), rel);                                              \
+                   ::dage::test::SharedDir().c_str(), std::string(rel).c_str());                         \
       GTEST_SKIP() << "shared data absent: " << rel;                                                     \
     }                                                                                                    \
   } while (0)

@@ -15,7 +15,7 @@ class CoreStage : public Stage {
  public:
   explicit CoreStage(CoreOptions& o) : o_(o) {}
   std::string Name() const override { return "core"; }
-  int AlgorithmVersion() const override { return 2; }  // 2: adaptive SIFT threshold, guided matching, retries after global adjustment
+  int AlgorithmVersion() const override { return 3; }  // 2: adaptive SIFT, guided matching, retries; 3: principal-point prior
   std::vector<OptionSection> Options() override {
     return {MakeSection("Core", "core", o_),
             MakeSection("Features", "core", o_.classical.features),

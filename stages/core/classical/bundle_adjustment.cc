@@ -22,6 +22,19 @@ struct ReprojectionCost {
   double u, v;
 };
 
+// (cx, cy) - (cx0, cy0) in units of sigma: a principal point the observations do not pin down
+// (a ring of cameras at one height trades cy for a common tilt) stays where it started.
+struct PrincipalPointPrior {
+  PrincipalPointPrior(double cx0, double cy0, double sigma) : cx0(cx0), cy0(cy0), sigma(sigma) {}
+  template <typename T>
+  bool operator()(const T* cam, T* res) const {
+    res[0] = (cam[1] - T(cx0)) / T(sigma);
+    res[1] = (cam[2] - T(cy0)) / T(sigma);
+    return true;
+  }
+  double cx0, cy0, sigma;
+};
+
 double Rmse(const SfmReconstruction& r, int* count) {
   double s = 0;
   int n = 0;
@@ -97,6 +110,10 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
     if (!used_cam[c]) continue;
     if (!opt.refine_focal && !opt.refine_principal_point) problem.SetParameterBlockConstant(cams[c].data());
     else if (!opt.refine_principal_point) problem.SetManifold(cams[c].data(), &focal_only);
+    if (opt.refine_principal_point && opt.principal_point_prior_px > 0)
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PrincipalPointPrior, 2, 3>(
+                                   new PrincipalPointPrior(cams[c][1], cams[c][2], opt.principal_point_prior_px)),
+                               nullptr, cams[c].data());
   }
   ceres::Solver::Options so;
   so.linear_solver_type = r.NumRegistered() <= 100 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;

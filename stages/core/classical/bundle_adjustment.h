@@ -12,6 +12,7 @@ struct BundleOptions {
   double huber_px = 1.0;              // Huber loss scale, pixels
   bool refine_focal = true;
   bool refine_principal_point = false;
+  double principal_point_prior_px = 0;  // > 0: sigma (px) of a prior holding cx, cy near their starting values
   int fixed_image = -1;               // pose held constant (gauge); -1: the first registered
   std::set<int> variable_images;      // non-empty: only these poses move (local BA)
   int num_threads = 2;

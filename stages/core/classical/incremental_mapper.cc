@@ -516,8 +516,13 @@ BundleReport IncrementalMapper::FinalAdjust() {
     bundle_.refine_principal_point = opt_.refine_principal_point && opt_.refine_focal && round == 1 &&
                                      r_.NumRegistered() >= opt_.principal_point_min_images;
     const SfmReconstruction saved = bundle_.refine_principal_point ? r_ : SfmReconstruction();
-    BundleAdjust(r_, bundle_);
+    bundle_.principal_point_prior_px = 0;
+    if (bundle_.refine_principal_point && !r_.cameras.empty())
+      bundle_.principal_point_prior_px = opt_.principal_point_prior * 2.0 * std::max(r_.cameras[0].cx, r_.cameras[0].cy);
+    const BundleReport pp_rep = BundleAdjust(r_, bundle_);
     if (bundle_.refine_principal_point) {
+      spdlog::debug("mapper: principal point refinement: RMSE {:.4f} -> {:.4f} px, ({:.1f}, {:.1f}) -> ({:.1f}, {:.1f})", pp_rep.initial_rmse_px,
+                    pp_rep.final_rmse_px, saved.cameras[0].cx, saved.cameras[0].cy, r_.cameras[0].cx, r_.cameras[0].cy);
       // The principal point is weakly observable: keep it only when it stays plausible.
       bool plausible = true;
       for (size_t c = 0; c < r_.cameras.size(); ++c) {

@@ -62,6 +62,7 @@ struct MapperOptions {
   bool refine_principal_point = true;
   int principal_point_min_images = 8;
   double principal_point_max_shift = 0.1;
+  double principal_point_prior = 0.02;
   int min_track_length = 2;
   double check_min_registered_share = 0.5;
   double check_min_front_share = 0.95;
@@ -79,6 +80,7 @@ struct MapperOptions {
     DAGE_OPTION(refine_principal_point, "", "Refine cx, cy in the last bundle adjustment (focal not given)");
     DAGE_OPTION(principal_point_min_images, "count", "Principal point refined only with at least this many registered images");
     DAGE_OPTION(principal_point_max_shift, "fraction", "Principal point reverted when it moves more than this fraction of the image");
+    DAGE_OPTION(principal_point_prior, "fraction", "Sigma of a prior holding the principal point at the image centre, as a fraction of the long side (0: none)");
     DAGE_OPTION(min_track_length, "count", "Observations per kept 3D point");
     DAGE_OPTION(check_min_registered_share, "fraction", "Model check: a model with a smaller share of the frames registered is an error");
     DAGE_OPTION(check_min_front_share, "fraction", "Model check: each registered frame must see at least this share of its points in front of it");
