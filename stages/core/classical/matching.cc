@@ -171,6 +171,7 @@ std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats
     if (feats[i].descriptors.rows >= 2)
       index[i] = std::make_unique<cv::flann::Index>(feats[i].descriptors, cv::flann::KDTreeIndexParams(4), cvflann::FLANN_DIST_L2);
   }
+  const bool exhaustive = opt.mode == "exhaustive" || (opt.mode == "auto" && n <= opt.exhaustive_max_frames);
   std::vector<VerifiedPair> result(pairs.size());
   std::vector<char> keep(pairs.size(), 0);
 #pragma omp parallel for schedule(dynamic, 1)
@@ -213,7 +214,10 @@ std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats
     const size_t verified = result[p].matches.size();
     // (Only with known focal lengths: a fundamental matrix from few inliers is loose enough
     // for wrong matches to fit its epipolar lines.)
-    if (focal_known && int(verified) >= opt.min_inliers && int(verified) < opt.guided_max_inliers) {
+    // (And only for small sets matched exhaustively, where views are few and far apart and every
+    // link counts: in a video's sequential window the neighbours already share plenty, and the
+    // extra matches moved 7-Scenes' poses enough to cost 1.5 points of dense coverage.)
+    if (focal_known && exhaustive && int(verified) >= opt.min_inliers && int(verified) < opt.guided_max_inliers) {
       // The guided matches replace the verified ones (they include them, up to a few that lose
       // the ratio test against a closer neighbour on the line).
       auto guided = GuidedMatches(feats[i], feats[j], result[p].F, opt.max_error_px, opt.ratio);

@@ -34,7 +34,7 @@ struct MatchingOptions {
   int min_inliers = 20;
   double max_error_px = 2.0;
   double confidence = 0.9999;
-  int guided_max_inliers = 300;
+  int guided_max_inliers = 150;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(mode, "auto|exhaustive|sequential", "Which image pairs are matched");
     DAGE_OPTION(exhaustive_max_frames, "count", "auto: exhaustive up to this many frames, else sequential");
@@ -45,7 +45,7 @@ struct MatchingOptions {
     DAGE_OPTION(min_inliers, "count", "Verified inliers needed to keep a pair");
     DAGE_OPTION(max_error_px, "px", "RANSAC epipolar threshold");
     DAGE_OPTION(confidence, "probability", "RANSAC confidence");
-    DAGE_OPTION(guided_max_inliers, "count", "With known focal lengths, essential-matrix pairs with fewer inliers are matched again along their epipolar lines (0: off)");
+    DAGE_OPTION(guided_max_inliers, "count", "Exhaustive matching with known focal lengths: pairs with fewer inliers are matched again along their epipolar lines (0: off)");
   }
 };
 
