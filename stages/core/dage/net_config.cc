@@ -78,7 +78,9 @@ ConvStackConfig ReadStack(const Reader& r, const json& j, const std::string& w) 
 
 }  // namespace
 
-NetConfig LoadNetConfig(const std::string& path, const std::string& section) {
+// The reader proper; LoadNetConfig turns a value of the wrong JSON type anywhere in it (a
+// string where a list of integers belongs) into the same one-line error as the checks above.
+static NetConfig ReadNetConfig(const std::string& path, const std::string& section) {
   std::ifstream in(path);
   if (!in) Fail(path, "cannot open the network config", "pass --config with a JSON file in the schema of docs/dage.md");
   json root;
@@ -191,6 +193,14 @@ NetConfig LoadNetConfig(const std::string& path, const std::string& section) {
   for (int hd : {c.decoder.embed_dim / c.decoder.num_heads, c.camera.embed_dim / c.camera.num_heads, c.adapter.embed_dim / c.adapter.num_heads})
     if (hd % 4) Fail(path, "a RoPE head dimension (" + std::to_string(hd) + ") is not a multiple of 4", "fix embed_dim/num_heads");
   return c;
+}
+
+NetConfig LoadNetConfig(const std::string& path, const std::string& section) {
+  try {
+    return ReadNetConfig(path, section);
+  } catch (const json::exception& e) {
+    Fail(path, std::string("network config has a value of the wrong type (") + e.what() + ")", "fix the config against the schema in docs/dage.md");
+  }
 }
 
 }  // namespace dage::net
