@@ -92,7 +92,9 @@ KnownIntrinsics ParseKnownIntrinsics(const std::string& spec) {
     return k;
   }
   if (fs::is_directory(spec, ec)) {
-    GroundTruth gt = LoadGroundTruth(spec);
+    SelectOptions sel;
+    sel.with_depth = false;  // only the intrinsics are wanted (the check and the run both parse the spec)
+    GroundTruth gt = LoadGroundTruth(spec, sel);
     if (gt.intrinsics.size() != gt.names.size() || gt.names.empty()) Fail(spec, "has no per-image intrinsics", kFix);
     for (size_t i = 0; i < gt.size(); ++i) {
       CheckFocal(gt.intrinsics[i], spec + " (" + gt.names[i] + ")");
