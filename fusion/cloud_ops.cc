@@ -5,57 +5,87 @@
 #include <pcl/features/normal_3d_omp.h>
 #include <pcl/filters/statistical_outlier_removal.h>
 #include <pcl/kdtree/kdtree_flann.h>
+#include <flann/flann.hpp>
 #include <pcl/point_types.h>
 #include <pcl/registration/icp.h>
 #include <pcl/registration/transformation_estimation_point_to_plane_lls.h>
 
 #include <algorithm>
+#include <memory>
 #include <cmath>
 #include <random>
 #include <unordered_map>
 
 namespace dage {
 
+// FLANN's single kd-tree (PCL's KdTreeFLANN uses the same tree, leaf size 15), queried through
+// findNeighbors directly: FLANN's knnSearch opens an OpenMP region and allocates per call, which
+// costs more than the search itself when called per point from the callers' parallel loops.
 struct NearestNeighbours::Impl {
-  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud{new pcl::PointCloud<pcl::PointXYZ>};
-  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+  std::vector<float> data;
+  std::unique_ptr<flann::KDTreeSingleIndex<flann::L2_Simple<float>>> tree;
+  flann::SearchParams params{-1, 0.0f, true};
 };
 
 NearestNeighbours::NearestNeighbours(const std::vector<Eigen::Vector3f>& points) : impl_(new Impl) {
-  impl_->cloud->resize(points.size());
-  for (size_t i = 0; i < points.size(); ++i) (*impl_->cloud)[i].getVector3fMap() = points[i];
-  if (!points.empty()) impl_->tree.setInputCloud(impl_->cloud);
+  impl_->data.resize(3 * points.size());
+  for (size_t i = 0; i < points.size(); ++i)
+    for (int k = 0; k < 3; ++k) impl_->data[3 * i + k] = points[i](k);
+  if (points.empty()) return;
+  const flann::Matrix<float> m(impl_->data.data(), points.size(), 3);
+  impl_->tree = std::make_unique<flann::KDTreeSingleIndex<flann::L2_Simple<float>>>(m, flann::KDTreeSingleIndexParams(15));
+  impl_->tree->buildIndex();
 }
 NearestNeighbours::~NearestNeighbours() { delete impl_; }
 
 int NearestNeighbours::Nearest(const Eigen::Vector3f& q, float* dist) const {
-  if (impl_->cloud->empty()) return -1;
-  pcl::PointXYZ p;
-  p.getVector3fMap() = q;
-  std::vector<int> idx(1);
-  std::vector<float> d2(1);
-  if (impl_->tree.nearestKSearch(p, 1, idx, d2) < 1) return -1;
-  if (dist) *dist = std::sqrt(d2[0]);
-  return idx[0];
+  if (!impl_->tree) return -1;
+  flann::KNNSimpleResultSet<float> rs(1);
+  impl_->tree->findNeighbors(rs, q.data(), impl_->params);
+  if (rs.size() < 1) return -1;
+  size_t idx;
+  float d2;
+  rs.copy(&idx, &d2, 1, true);
+  if (dist) *dist = std::sqrt(d2);
+  return int(idx);
 }
 
 std::vector<int> NearestNeighbours::KNearest(const Eigen::Vector3f& q, int k) const {
-  std::vector<int> idx;
-  if (impl_->cloud->empty()) return idx;
-  pcl::PointXYZ p;
-  p.getVector3fMap() = q;
-  std::vector<float> d2;
-  impl_->tree.nearestKSearch(p, k, idx, d2);
-  return idx;
+  std::vector<int> out;
+  if (!impl_->tree || k <= 0) return out;
+  flann::KNNSimpleResultSet<float> rs(k);
+  impl_->tree->findNeighbors(rs, q.data(), impl_->params);
+  const size_t n = std::min<size_t>(rs.size(), size_t(k));
+  std::vector<size_t> idx(n);
+  std::vector<float> d2(n);
+  rs.copy(idx.data(), d2.data(), n, true);
+  out.assign(idx.begin(), idx.end());
+  return out;
 }
 
 int NearestNeighbours::CountWithin(const Eigen::Vector3f& q, float radius, int max_count) const {
-  if (impl_->cloud->empty()) return 0;
-  pcl::PointXYZ p;
-  p.getVector3fMap() = q;
-  std::vector<int> idx;
-  std::vector<float> d2;
-  return impl_->tree.radiusSearch(p, radius, idx, d2, max_count);
+  if (!impl_->tree) return 0;
+  if (max_count > 0) {
+    // The closest max_count points, then how many of them lie inside (as PCL's max_nn).
+    flann::KNNRadiusResultSet<float> rs(radius * radius, size_t(max_count));
+    impl_->tree->findNeighbors(rs, q.data(), impl_->params);
+    return int(std::min<size_t>(rs.size(), size_t(max_count)));
+  }
+  flann::CountRadiusResultSet<float> rs(radius * radius);
+  impl_->tree->findNeighbors(rs, q.data(), impl_->params);
+  return int(rs.size());
+}
+
+std::vector<int> NearestNeighbours::Within(const Eigen::Vector3f& q, float radius) const {
+  std::vector<int> out;
+  if (!impl_->tree) return out;
+  flann::RadiusResultSet<float> rs(radius * radius);
+  impl_->tree->findNeighbors(rs, q.data(), impl_->params);
+  std::vector<size_t> idx(rs.size());
+  std::vector<float> d2(rs.size());
+  rs.copy(idx.data(), d2.data(), idx.size(), true);
+  out.assign(idx.begin(), idx.end());
+  return out;
 }
 
 // Own voxel grid (hash of integer cells): PCL's VoxelGrid refuses grids whose cell count

@@ -21,6 +21,8 @@ class NearestNeighbours {
   std::vector<int> KNearest(const Eigen::Vector3f& q, int k) const;
   // Number of points within radius (up to max_count).
   int CountWithin(const Eigen::Vector3f& q, float radius, int max_count) const;
+  // Indices of all points within radius.
+  std::vector<int> Within(const Eigen::Vector3f& q, float radius) const;
 
  private:
   struct Impl;
