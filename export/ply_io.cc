@@ -19,13 +19,13 @@ void Put(std::string& s, T v) {
   s.append(reinterpret_cast<const char*>(&v), sizeof(T));
 }
 
-std::string Header(bool ascii, size_t nv, bool normals, bool colors, bool conf, size_t nf) {
+std::string Header(bool ascii, size_t nv, bool normals, bool colors, bool conf, size_t nf, const char* scalar = "confidence") {
   std::ostringstream h;
   h << "ply\nformat " << (ascii ? "ascii" : "binary_little_endian") << " 1.0\ncomment written by dage\n";
   h << "element vertex " << nv << "\nproperty float x\nproperty float y\nproperty float z\n";
   if (normals) h << "property float nx\nproperty float ny\nproperty float nz\n";
   if (colors) h << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
-  if (conf) h << "property float confidence\n";
+  if (conf) h << "property float " << scalar << "\n";
   if (nf) h << "element face " << nf << "\nproperty list uchar int vertex_indices\n";
   h << "end_header\n";
   return h.str();
@@ -57,6 +57,13 @@ void WritePly(const std::string& path, const PointCloud& cl, bool ascii) {
   const bool n = cl.HasNormals(), c = cl.HasColors(), f = cl.confidence.size() == cl.size() && !cl.confidence.empty();
   std::string s = Header(ascii, cl.size(), n, c, f, 0);
   WriteVertices(s, ascii, cl.points, n ? &cl.normals : nullptr, c ? &cl.colors : nullptr, f ? &cl.confidence : nullptr);
+  WriteFileAtomically(path, s);
+}
+
+void WritePlyWithScalar(const std::string& path, const PointCloud& cl, const std::string& name, const std::vector<float>& values) {
+  const bool n = cl.HasNormals(), c = cl.HasColors(), f = values.size() == cl.size();
+  std::string s = Header(false, cl.size(), n, c, f, 0, name.c_str());
+  WriteVertices(s, false, cl.points, n ? &cl.normals : nullptr, c ? &cl.colors : nullptr, f ? &values : nullptr);
   WriteFileAtomically(path, s);
 }
 

@@ -4,6 +4,7 @@
 // target that reads clouds.
 #pragma once
 #include <string>
+#include <vector>
 
 #include "scene/point_cloud.h"
 
@@ -11,6 +12,9 @@ namespace dage {
 
 void WritePly(const std::string& path, const PointCloud& cloud, bool ascii = false);
 void WritePly(const std::string& path, const TriangleMesh& mesh, bool ascii = false);
+// A cloud with one float scalar per point named `name` (CloudCompare and MeshLab show it as a
+// scalar field), binary.
+void WritePlyWithScalar(const std::string& path, const PointCloud& cloud, const std::string& name, const std::vector<float>& values);
 // Reads vertices (x y z, optional nx ny nz, red green blue, confidence) and faces if any.
 TriangleMesh ReadPlyMesh(const std::string& path);
 PointCloud ReadPlyCloud(const std::string& path);

@@ -57,6 +57,15 @@ const std::vector<OptionAlias>& OptionAliases() {
       {"--keep-single-view", "Export.keep_single_view", "true"},
       {"--gt", "Eval.gt", ""},
       {"--metric", "Eval.metric", "true"},
+      {"--gt-scan", "Eval.gt_scan", ""},
+      {"--poses", "Core.poses", ""},
+      {"--gt-transform", "Eval.gt_transform", ""},
+      {"--crop", "Eval.crop", ""},
+      {"--dtu-obs-mask", "Eval.dtu_obs_mask", ""},
+      {"--dtu-plane", "Eval.dtu_plane", ""},
+      {"--tolerances", "Eval.tolerances", ""},
+      {"--tau", "Eval.tnt_tau", ""},
+      {"--units", "Eval.units", ""},
   };
   return kAliases;
 }

@@ -9,6 +9,7 @@
 #include "pipeline/pipeline.h"
 #include "base/error.h"
 #include "scene/json_utils.h"
+#include "stages/eval/eval.h"
 
 namespace dage {
 namespace fs = std::filesystem;
@@ -16,6 +17,35 @@ namespace fs = std::filesystem;
 void RunSynth(const std::string& out_dir, const SyntheticOptions& opt) {
   const SyntheticScene sc = GenerateSyntheticScene(opt);
   WriteSyntheticScene(sc, out_dir);
+}
+
+namespace {
+// One line per scan protocol result.
+std::string ScanLines(const nlohmann::json& sc) {
+  std::ostringstream s;
+  const std::string u = sc.value("units", std::string("scene units"));
+  for (const auto& t : sc.value("tanks_and_temples", nlohmann::json::array()))
+    s << "scan (Tanks and Temples, tau " << t.value("tau", 0.0) << " " << u << "): precision " << t.value("precision", 0.0) << ", recall "
+      << t.value("recall", 0.0) << ", F-score " << t.value("fscore", 0.0) << "\n";
+  if (sc.contains("dtu"))
+    s << "scan (DTU): accuracy " << sc["dtu"].value("accuracy", 0.0) << " " << u << ", completeness " << sc["dtu"].value("completeness", 0.0) << " " << u
+      << ", overall " << sc["dtu"].value("overall", 0.0) << " " << u << "\n";
+  for (const auto& t : sc.value("eth3d", nlohmann::json::array()))
+    s << "scan (ETH3D-style, tolerance " << t.value("tolerance", 0.0) << " " << u << "): accuracy " << t.value("accuracy", 0.0) << ", completeness "
+      << t.value("completeness", 0.0) << ", F1 " << t.value("f1", 0.0) << "\n";
+  return s.str();
+}
+}  // namespace
+
+int RunEvalCloud(const std::string& cloud, const EvalOptions& opt, const std::string& out_dir) {
+  const nlohmann::json j = EvaluateCloudFile(cloud, opt, out_dir);
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(4);
+  s << ScanLines(j["scan"]) << "outputs:\n";
+  for (const char* p : {"summary.json", "report.html", "recon_error.ply", "scan_error.ply"}) s << "  " << out_dir << "/" << p << "\n";
+  std::printf("%s", s.str().c_str());
+  return 0;
 }
 
 std::string SummariseWorkspace(const std::string& ws) {
@@ -44,6 +74,7 @@ std::string SummariseWorkspace(const std::string& ws) {
       s << "cloud: accuracy " << c.value("accuracy_mean", 0.0) << ", completeness " << c.value("completeness_mean", 0.0) << ", F-score "
         << c.value("fscore", 0.0) << " @ " << c.value("fscore_threshold", 0.0) << ", normal consistency " << c.value("normal_consistency", 0.0) << "\n";
     }
+    if (j.contains("scan")) s << ScanLines(j["scan"]);
     if (j.contains("depth")) {
       const auto& d = j["depth"];
       s << "depth: AbsRel " << d.value("abs_rel", 0.0) << ", delta<1.25 " << d.value("delta", 0.0) << ", coverage " << d.value("coverage", 0.0) << "\n";

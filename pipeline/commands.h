@@ -13,5 +13,7 @@ int RunDemo(const std::string& workspace, PipelineOptions base, const RunOptions
 void RunSynth(const std::string& out_dir, const SyntheticOptions& opt);
 // One-paragraph summary of a finished workspace (registered frames, errors, output paths).
 std::string SummariseWorkspace(const std::string& workspace);
+// dage eval --cloud FILE --gt-scan SCAN -o DIR: scores a cloud or mesh file, prints the scores.
+int RunEvalCloud(const std::string& cloud, const EvalOptions& opt, const std::string& out_dir);
 
 }  // namespace dage

@@ -112,13 +112,18 @@ int main(int argc, char** argv) {
 
   // One subcommand per stage, on an existing workspace: options start from what the workspace
   // recorded, and flags change them.
-  std::string stage_ws;
+  std::string stage_ws, eval_cloud, eval_out;
   std::map<std::string, CLI::App*> stage_cmds;
   for (const std::string& s : StageNames()) {
     auto* c = app.add_subcommand(s, "Run the " + s + " stage on a workspace");
     if (s == "ingest") {
       c->add_option("INPUT", input_arg, "Folder of images or a video")->required();
       c->add_option("-o,--output", stage_ws, "Workspace folder")->required();
+    } else if (s == "eval") {
+      // A workspace, or with --cloud any point cloud or mesh file scored against --gt-scan.
+      c->add_option("WS", stage_ws, "Workspace folder");
+      c->add_option("--cloud", eval_cloud, "Score this PLY/STL cloud or mesh against --gt-scan instead of a workspace");
+      c->add_option("-o,--output", eval_out, "Output folder for --cloud (summary.json, error clouds, report.html)");
     } else {
       c->add_option("WS", stage_ws, "Workspace folder")->required();
     }
@@ -182,6 +187,12 @@ int main(int argc, char** argv) {
     if (*net) return RunDageNet(net_flags);
     for (auto& [s, c] : stage_cmds) {
       if (!*c) continue;
+      if (s == "eval" && !eval_cloud.empty()) {
+        ApplyPipelineFlags(flags_of[s], sections);
+        if (eval_out.empty()) Fail("-o", "dage eval --cloud needs an output folder", "pass -o DIR");
+        return RunEvalCloud(eval_cloud, opts.eval, eval_out);
+      }
+      if (s == "eval" && stage_ws.empty()) Fail("WS", "dage eval needs a workspace (or --cloud FILE)", "pass the workspace folder");
       if (s != "ingest") LoadRecordedOptions(stage_ws, opts);
       ApplyPipelineFlags(flags_of[s], sections);
       if (!input_arg.empty()) opts.ingest.input = input_arg;
@@ -189,7 +200,8 @@ int main(int argc, char** argv) {
       run.from_stage = s;
       run.until_stage = s;
       run.reuse_earlier_stages = true;
-      if (s == "eval" && opts.eval.gt.empty()) Fail("--gt", "dage eval needs the ground truth", "pass --gt SPEC");
+      if (s == "eval" && opts.eval.gt.empty() && opts.eval.gt_scan.empty())
+        Fail("--gt", "dage eval needs the ground truth", "pass --gt SPEC and/or --gt-scan SCAN");
       PrintOutcomes(RunPipeline(opts, run));
       if (!run.dry_run) std::printf("%s", SummariseWorkspace(stage_ws).c_str());
       return 0;

@@ -11,11 +11,14 @@ namespace dage {
 struct CoreOptions {
   std::string type = "classical";
   std::string intrinsics;
+  std::string poses;
   ClassicalOptions classical;
   DageCoreOptions dage;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(type, "classical|dage", "Core: classical (weights-free) or dage (the network)");
     DAGE_OPTION(intrinsics, "path", "Known intrinsics kept fixed: fx,fy,cx,cy in pixels at the original resolution, or a file holding them");
+    DAGE_OPTION(poses, "path", "Known camera poses: a COLMAP model or any dataset folder --gt reads; features are triangulated with them fixed "
+                               "(COLMAP's point_triangulator) and the intrinsics come from it unless --intrinsics is given");
   }
 };
 

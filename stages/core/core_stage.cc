@@ -3,6 +3,7 @@
 #include "base/error.h"
 #include "base/json_file.h"
 #include "datasets/intrinsics_spec.h"
+#include "datasets/loaders.h"
 #include "export/frames_io.h"
 #include "export/prediction_io.h"
 #include "stages/core/classical/classical_core.h"
@@ -10,6 +11,20 @@
 
 namespace dage {
 namespace {
+
+// Camera-to-world pose of every frame from a model or dataset folder, matched by name.
+std::vector<Pose> KnownPosesOf(const std::vector<Frame>& frames, const std::string& spec) {
+  SelectOptions sel;
+  sel.with_depth = false;
+  const GroundTruth gt = LoadGroundTruth(spec, sel);
+  std::vector<Pose> out;
+  for (const auto& f : frames) {
+    const int k = gt.Find(f.name);
+    if (k < 0) Fail(spec, "has no pose for frame " + f.name, "give a model that holds every input image (same names)");
+    out.push_back(gt.poses[k]);
+  }
+  return out;
+}
 
 class CoreStage : public Stage {
  public:
@@ -29,6 +44,7 @@ class CoreStage : public Stage {
     if (o_.type == "dage" && (o_.dage.weights.empty() || o_.dage.config.empty()))
       Fail("--core dage", "needs --weights W.safetensors and --config C.json", "give both, or use --core classical");
     if (!o_.intrinsics.empty()) ParseKnownIntrinsics(o_.intrinsics);  // a bad value fails before any work
+    if (!o_.poses.empty() && o_.type != "classical") Fail("--poses", "is supported by the classical core only", "use --core classical");
   }
   void Run(const StageContext& ctx) override {
     const auto frames = LoadFrames(ctx.StageDir("ingest"));
@@ -37,12 +53,15 @@ class CoreStage : public Stage {
     if (o_.type == "classical") {
       std::optional<KnownIntrinsics> known;
       if (!o_.intrinsics.empty()) known = ParseKnownIntrinsics(o_.intrinsics);
+      else if (!o_.poses.empty()) known = ParseKnownIntrinsics(o_.poses);
+      std::vector<Pose> poses;
+      if (!o_.poses.empty()) poses = KnownPosesOf(frames, o_.poses);
       ClassicalReport cr;
-      pred = RunClassicalCore(frames, o_.classical, known ? &*known : nullptr, &cr);
+      pred = RunClassicalCore(frames, o_.classical, known ? &*known : nullptr, &cr, poses.empty() ? nullptr : &poses);
       rep = {{"core", "classical"}, {"registered", cr.registered}, {"unregistered", cr.unregistered}, {"focal_initial", cr.focal_initial},
              {"focal_final", cr.focal_final}, {"reprojection_rmse_px", cr.reprojection_rmse_px}, {"points", cr.points},
              {"mean_track_length", cr.mean_track_length}, {"seconds_sparse", cr.seconds_sparse}, {"seconds_dense", cr.seconds_dense},
-             {"features_per_image", cr.features_per_image}, {"intrinsics_given", known.has_value()}};
+             {"features_per_image", cr.features_per_image}, {"intrinsics_given", known.has_value()}, {"poses_given", !poses.empty()}};
     } else {
       std::optional<Intrinsics> known;
       // (The network takes one focal for the whole set: a rig file is refused here.)

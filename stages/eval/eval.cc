@@ -15,6 +15,8 @@
 #include "export/ply_io.h"
 #include "stages/eval/metrics.h"
 #include "stages/eval/report.h"
+#include "stages/eval/scan_eval.h"
+#include "stages/eval/scan_io.h"
 
 namespace dage {
 namespace fs = std::filesystem;
@@ -87,7 +89,40 @@ PointCloud Subsample(const PointCloud& c, size_t max_points) {
   return o;
 }
 
+void AddScanToReport(const ScanEvalResult& se, ReportData& rd) {
+  for (const auto& t : se.tnt) rd.pr_curves.push_back({t.tau, t.curve_distance, t.curve_precision, t.curve_recall});
+  rd.recon_to_scan = se.recon_distance;
+  rd.scan_to_recon = se.scan_distance;
+  rd.view_cloud = se.recon_coloured;
+  rd.view_colour_max = se.colour_max;
+  rd.view_caption = "Reconstruction coloured by distance to the scan (down-sampled at tau / 2)";
+}
+
 }  // namespace
+
+nlohmann::json EvaluateCloudFile(const std::string& cloud_path, const EvalOptions& opt, const std::string& out_dir) {
+  if (opt.gt_scan.empty()) Fail("--gt-scan", "dage eval --cloud needs a scan to compare with", "pass --gt-scan SCAN.ply");
+  const PointCloud cloud = LoadScanPoints(cloud_path, opt.scan_mesh_samples);
+  Sim3 init;
+  std::string method = "none (the cloud is taken to be in the scan's frame)";
+  if (!opt.gt_transform.empty()) {
+    init = ReadTransformFile(opt.gt_transform);
+    method = "given transform (" + opt.gt_transform + ")";
+  }
+  ScanEvalResult se = EvaluateAgainstScan(cloud, init, method, opt, out_dir);
+  nlohmann::json summary;
+  summary["gt"] = nullptr;
+  summary["cloud_file"] = cloud_path;
+  summary["scan"] = se.summary;
+  ReportData rd;
+  rd.units = se.units;
+  rd.view_points = size_t(std::max(1000, opt.viewer_points));
+  AddScanToReport(se, rd);
+  rd.summary = summary;
+  WriteFileAtomically(out_dir + "/report.html", RenderHtmlReport(rd));
+  WriteFileAtomically(out_dir + "/summary.json", summary.dump(1));
+  return summary;
+}
 
 nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction& pred, const PointCloud* fused, const GroundTruth& gt,
                            const EvalOptions& opt, const std::string& out_dir) {
@@ -100,11 +135,12 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
   };
   std::vector<int> match(n, -1);
   int named = 0;
-  for (int i = 0; i < n; ++i) {
+  const bool have_gt = gt.size() > 0;  // false: only a scan to compare with
+  for (int i = 0; i < n && have_gt; ++i) {
     match[i] = gt.Find(pred.frames[i].name);
     named += match[i] >= 0;
   }
-  if (named < n) {
+  if (have_gt && named < n) {
     if (int(gt.size()) < n)
       Fail(gt.source, "has " + std::to_string(gt.size()) + " frames, fewer than the workspace's " + std::to_string(n) + " (and names do not match)",
            "give the ground truth of the same frames, or select with ?every=N&frames=a-b");
@@ -116,7 +152,7 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
     }
   }
   nlohmann::json summary;
-  summary["gt"] = gt.source;
+  summary["gt"] = have_gt ? nlohmann::json(gt.source) : nlohmann::json(nullptr);
   summary["protocol"] = {{"pose_alignment", opt.metric ? "SE3 (Umeyama on camera centres)" : "Sim3 (Umeyama on camera centres)"},
                          {"rpe", "evo: E=(G_i^-1 G_j)^-1 (P_i^-1 P_j), RMSE"},
                          {"depth", "one median scale for the sequence, pixels valid in both"},
@@ -128,9 +164,11 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
   for (const auto& p : gt.poses) gcs.push_back(p.t.cast<float>());
   double extent = gt.surface.size() ? BoundingDiagonal(gt.surface.points) : BoundingDiagonal(gcs);
   if (extent <= 0) extent = 1;
-  summary["extent"] = extent;
+  if (have_gt) summary["extent"] = extent;
 
   ReportData rd;
+  rd.units = opt.units.empty() ? "scene units" : opt.units;
+  rd.view_points = size_t(std::max(1000, opt.viewer_points));
   std::vector<Pose> est, ref;
   std::vector<int> reg_idx;
   for (int i = 0; i < n; ++i) {
@@ -156,7 +194,7 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
     }
     rd.position_errors = tm.position_errors;
     rd.rotation_errors = tm.rotation_errors_deg;
-  } else {
+  } else if (have_gt) {
     summary["poses"] = {{"registered", pred.NumRegistered()}, {"total", n}, {"note", "fewer than 3 registered frames: no alignment"}};
   }
 
@@ -225,6 +263,7 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
                           {"accuracy_rel_extent", cm.accuracy_mean / extent}, {"completeness_rel_extent", cm.completeness_mean / extent},
                           {"pred_points", aligned.size()}, {"gt_points", ref_sub.size()}, {"reference", gt.surface.size() ? "dataset surface" : "fused GT depth"}};
       rd.accuracy_distances = cm.accuracy_distances;
+      rd.accuracy_threshold = thr;
       PointCloud err = aligned;
       err.colors.resize(err.size());
       for (size_t i = 0; i < err.size(); ++i) {
@@ -232,9 +271,33 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
         err.colors[i] = {c[0], c[1], c[2]};
       }
       WritePly(out_dir + "/error_cloud.ply", err);
+      rd.view_cloud = err;
+      rd.view_colour_max = 4 * thr;
+      rd.view_caption = "Fused cloud coloured by distance to the ground-truth surface";
     }
   }
   lap("clouds");
+  if (!opt.gt_scan.empty() && fused && fused->size() > 0) {
+    Sim3 init;
+    std::string method = "none (the reconstruction is taken to be in the scan's frame)";
+    if (!opt.gt_transform.empty()) {
+      init = ReadTransformFile(opt.gt_transform);
+      method = "given transform (" + opt.gt_transform + ")";
+    } else if (est.size() >= 3) {
+      init = tm.alignment;
+      method = std::string("camera centres (Umeyama ") + (opt.metric ? "SE(3)" : "Sim(3)") + " to the ground-truth cameras, in the scan's frame)";
+    } else {
+      spdlog::warn("eval: no --gt cameras and no --gt-transform: the fused cloud is taken to be near the scan's frame for ICP");
+    }
+    ScanEvalResult se = EvaluateAgainstScan(*fused, init, method, opt, out_dir);
+    summary["scan"] = se.summary;
+    AddScanToReport(se, rd);
+    lap("scan");
+  }
+  if (rd.view_cloud.points.empty() && fused && fused->size() > 0) {
+    rd.view_cloud = *fused;
+    rd.view_caption = "Fused cloud (its own colours)";
+  }
   fs::create_directories(out_dir);
   std::ostringstream csv;
   csv << "name,registered,position_error,rotation_error_deg,abs_rel,delta,coverage\n";

@@ -15,4 +15,8 @@ namespace dage {
 nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction& pred, const PointCloud* fused, const GroundTruth& gt,
                            const EvalOptions& opt, const std::string& out_dir);
 
+// Scores any point cloud or mesh file against opt.gt_scan (dage eval --cloud), writing
+// summary.json, the error clouds and report.html into out_dir.
+nlohmann::json EvaluateCloudFile(const std::string& cloud_path, const EvalOptions& opt, const std::string& out_dir);
+
 }  // namespace dage

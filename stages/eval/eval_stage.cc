@@ -19,15 +19,15 @@ class EvalStage : public Stage {
  public:
   explicit EvalStage(EvalOptions& o) : o_(o) {}
   std::string Name() const override { return "eval"; }
-  int AlgorithmVersion() const override { return 1; }
+  int AlgorithmVersion() const override { return 2; }
   std::vector<OptionSection> Options() override { return {MakeSection("Eval", "eval", o_)}; }
-  bool Enabled() const override { return !o_.gt.empty(); }
+  bool Enabled() const override { return !o_.gt.empty() || !o_.gt_scan.empty(); }
   void Run(const StageContext& ctx) override {
     const auto t0 = std::chrono::steady_clock::now();
     const auto frames = LoadFrames(ctx.StageDir("ingest"));
     const Prediction pred = ReadPrediction(ctx.prediction_dir);
     const auto t1 = std::chrono::steady_clock::now();
-    const GroundTruth gt = LoadGroundTruth(o_.gt);
+    const GroundTruth gt = o_.gt.empty() ? GroundTruth{} : LoadGroundTruth(o_.gt);
     const auto t2 = std::chrono::steady_clock::now();
     PointCloud cloud;
     const std::string cloud_path = ctx.StageDir("fuse") + "/cloud.ply";

@@ -82,7 +82,7 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   std::vector<char> used_img(ni, 0), used_cam(cams.size(), 0);
   for (auto& tr : r.tracks) {
     if (!tr.triangulated) continue;
-    bool any_variable = opt.variable_images.empty();
+    bool any_variable = opt.variable_images.empty() || opt.fix_poses;
     if (!any_variable)
       for (const auto& o : tr.observations) any_variable |= opt.variable_images.count(o.frame) > 0;
     if (!any_variable) continue;
@@ -100,7 +100,7 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   for (int i = 0; i < ni; ++i) {
     if (!used_img[i]) continue;
     problem.SetManifold(qs[i].data(), &qman);
-    const bool variable = (opt.variable_images.empty() || opt.variable_images.count(i)) && i != fixed;
+    const bool variable = !opt.fix_poses && (opt.variable_images.empty() || opt.variable_images.count(i)) && i != fixed;
     if (!variable) {
       problem.SetParameterBlockConstant(qs[i].data());
       problem.SetParameterBlockConstant(ts[i].data());
@@ -117,6 +117,8 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   }
   ceres::Solver::Options so;
   so.linear_solver_type = r.NumRegistered() <= 100 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
+  // Only points free: the normal equations are block-diagonal (no camera block to keep for Schur).
+  if (opt.fix_poses && !opt.refine_focal && !opt.refine_principal_point) so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
   so.max_num_iterations = opt.max_iterations;
   so.num_threads = opt.num_threads;
   so.function_tolerance = 1e-7;

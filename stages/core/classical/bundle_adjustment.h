@@ -15,6 +15,7 @@ struct BundleOptions {
   double principal_point_prior_px = 0;  // > 0: sigma (px) of a prior holding cx, cy near their starting values
   int fixed_image = -1;               // pose held constant (gauge); -1: the first registered
   std::set<int> variable_images;      // non-empty: only these poses move (local BA)
+  bool fix_poses = false;             // every pose held (known poses: only the points move)
   int num_threads = 2;
 };
 

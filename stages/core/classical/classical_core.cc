@@ -20,7 +20,7 @@
 namespace dage {
 
 Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                            ClassicalReport* report) {
+                            ClassicalReport* report, const std::vector<Pose>* known_poses) {
   const auto t0 = std::chrono::steady_clock::now();
   const int n = int(frames.size());
   if (n < 2) Fail("", "the classical core needs at least 2 frames, got " + std::to_string(n), "add more overlapping images");
@@ -128,7 +128,10 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   std::vector<std::string> names;
   for (const auto& f : frames) names.push_back(f.name);
   MapperReport mrep;
-  SfmReconstruction rec = RunIncrementalMapper(feats, verified, cams, cam_of, mo, names, &mrep);
+  if (known_poses && (!known_intrinsics || int(known_poses->size()) != n))
+    Fail("--poses", "needs the intrinsics too and one pose per frame", "give a model with cameras, or --intrinsics");
+  SfmReconstruction rec = known_poses ? TriangulateWithKnownPoses(feats, verified, cams, cam_of, *known_poses, mo, &mrep)
+                                      : RunIncrementalMapper(feats, verified, cams, cam_of, mo, names, &mrep);
   if (mrep.registered < 2) Fail("", "structure from motion registered fewer than 2 frames", "give more overlapping images");
   if (const ModelCheck check = CheckModel(rec, mo, names); !check.ok)
     Fail("", "the sparse model fails its checks: " + check.reason,

@@ -24,7 +24,9 @@ struct ClassicalReport {
 };
 
 // known_intrinsics (may be null): fixed cameras, one for every frame or one per image.
+// known_poses (may be null): camera-to-world per frame; the sparse model is then triangulated
+// with them fixed instead of estimated (needs known_intrinsics).
 Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                            ClassicalReport* report);
+                            ClassicalReport* report, const std::vector<Pose>* known_poses = nullptr);
 
 }  // namespace dage

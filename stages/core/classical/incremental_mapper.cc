@@ -603,4 +603,51 @@ SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, 
   return mapper.TakeReconstruction();
 }
 
+SfmReconstruction TriangulateWithKnownPoses(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
+                                            const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
+                                            const std::vector<Pose>& camera_to_world, const MapperOptions& opt, MapperReport* report) {
+  const int n = int(feats.size());
+  SfmReconstruction r;
+  r.cameras = cameras;
+  r.images.resize(n);
+  r.keypoints.resize(n);
+  for (int i = 0; i < n; ++i) {
+    r.images[i].camera = camera_of_image[i];
+    r.keypoints[i] = feats[i].keypoints;
+    const Pose w2c = camera_to_world[i].Inverse();
+    r.images[i].q = Eigen::Quaterniond(w2c.R);
+    r.images[i].t = w2c.t;
+    r.images[i].registered = true;
+  }
+  BuildTracks(r, pairs);
+  if (pairs.empty()) Fail("", "no image pair could be matched (textureless, blurred or unrelated images?)", "give overlapping, textured photos");
+  BundleOptions b = MakeBundleOptions(opt, opt.ba_max_iterations);
+  b.fix_poses = true;
+  b.refine_focal = false;
+  b.refine_principal_point = false;
+  int points = 0;
+  for (auto& tr : r.tracks) points += TriangulateTrack(r, tr, opt);
+  spdlog::info("known poses: {} of {} tracks triangulated", points, r.tracks.size());
+  BundleReport last;
+  for (int round = 0; round < 2; ++round) {
+    last = BundleAdjust(r, b);
+    FilterObservations(r, opt);
+    Retriangulate(r, opt);
+  }
+  last = BundleAdjust(r, b);
+  FilterObservations(r, opt);
+  if (report) {
+    report->registered = n;
+    report->unregistered.clear();
+    report->final_rmse_px = last.final_rmse_px;
+    int pts = 0;
+    size_t obs = 0;
+    for (const auto& tr : r.tracks)
+      if (tr.triangulated) { ++pts; obs += tr.observations.size(); }
+    report->points = pts;
+    report->mean_track_length = pts ? double(obs) / pts : 0;
+  }
+  return r;
+}
+
 }  // namespace dage

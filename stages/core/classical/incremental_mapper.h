@@ -10,6 +10,7 @@
 #include "stages/core/classical/matching.h"
 #include "stages/core/classical/options.h"
 #include "stages/core/classical/reconstruction.h"
+#include "scene/pose.h"
 
 namespace dage {
 
@@ -68,5 +69,12 @@ class IncrementalMapper {
 SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
                                        const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
                                        const MapperOptions& opt, const std::vector<std::string>& names, MapperReport* report);
+
+// COLMAP's point_triangulator: with every pose known (camera-to-world, per image) and the
+// intrinsics fixed, tracks are triangulated, the points alone adjusted, filtered and
+// re-triangulated. Every image counts as registered.
+SfmReconstruction TriangulateWithKnownPoses(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
+                                            const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
+                                            const std::vector<Pose>& camera_to_world, const MapperOptions& opt, MapperReport* report);
 
 }  // namespace dage
