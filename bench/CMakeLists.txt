@@ -9,3 +9,10 @@ endif()
 # Registration against texture strength, next to COLMAP 3.8 (a program, not a timing benchmark).
 add_executable(texture_ring texture_ring.cc)
 target_link_libraries(texture_ring PRIVATE dage_core_classical dage_datasets dage_eval spdlog::spdlog)
+# Nearest-neighbour query cost, the previous PCL path against the current one, side by side.
+find_package(MPI QUIET COMPONENTS C)
+find_package(PCL REQUIRED COMPONENTS common kdtree)
+add_executable(nn_bench nn_bench.cc)
+target_link_libraries(nn_bench PRIVATE dage_fusion OpenMP::OpenMP_CXX)
+target_include_directories(nn_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_link_libraries(nn_bench PRIVATE ${PCL_LIBRARIES})

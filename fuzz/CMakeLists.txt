@@ -7,9 +7,9 @@ set(DAGE_FUZZ_SECONDS 30 CACHE STRING "Seconds each fuzz target runs under ctest
 set(corpus_root ${CMAKE_CURRENT_BINARY_DIR}/corpus)
 
 add_library(dage_fuzz_readers INTERFACE)
-target_link_libraries(dage_fuzz_readers INTERFACE dage_workspace dage_formats dage_net_base dage_datasets)
+target_link_libraries(dage_fuzz_readers INTERFACE dage_workspace dage_formats dage_net_base dage_datasets dage_scan_io)
 
-set(targets colmap_text colmap_binary ply safetensors manifest net_config dataset_text)
+set(targets colmap_text colmap_binary ply safetensors manifest net_config dataset_text scan_files)
 foreach(t ${targets})
   add_executable(fuzz_${t} fuzz_${t}.cc)
   target_link_libraries(fuzz_${t} PRIVATE dage_fuzz_readers)

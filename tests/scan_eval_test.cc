@@ -204,6 +204,29 @@ TEST(ScanAlignment, RecoversAKnownSimilarity) {
   EXPECT_GT(stages.back().inlier_share, 0.9);
 }
 
+TEST(ScanAlignment, ClutterOutsideTheScanDoesNotDragAGoodAlignment) {
+  // The scan holds a wavy patch; the reconstruction also holds a table beside it that the scan
+  // does not, and starts exactly aligned (known cameras). ICP pairs the table with the patch's
+  // edge and drifts; the outcome must not be worse than the start.
+  PointCloud scan, recon;
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (int i = 0; i < 30000; ++i) {
+    const float x = u(rng), y = u(rng);
+    const Eigen::Vector3f p(x, y, 0.05f * std::sin(6 * x) * std::cos(5 * y));
+    scan.points.push_back(p);
+    if (i % 2) recon.points.push_back(p);
+  }
+  for (int i = 0; i < 60000; ++i) recon.points.emplace_back(1.02f + 2 * u(rng), u(rng), 0.08f + 0.3f * u(rng) * u(rng));
+  ScanAlignmentOptions opt;
+  opt.tau = 0.005;
+  ScanAlignmentOutcome outcome;
+  const Sim3 got = RefineAlignmentToScan(recon, scan, Sim3(), nullptr, opt, nullptr, &outcome);
+  EXPECT_LT(got.t.norm(), opt.tau);
+  EXPECT_LT(std::abs(got.s - 1), 0.002);
+  EXPECT_LT(Eigen::AngleAxisd(got.R).angle() * 180 / M_PI, 0.2);
+}
+
 TEST(ScanIo, StlBinaryAndAsciiAndAreaSampling) {
   test::TempDir tmp("stl");
   // Two triangles: one of area 2, one of area 0.5 (and a degenerate one).

@@ -260,7 +260,9 @@ std::string RenderHtmlReport(const ReportData& d) {
   if (d.summary.contains("scan")) {
     const auto& sc = d.summary["scan"];
     o << "<h2>Against the scan</h2><p class='note'>Alignment: " << Esc(sc["alignment"].value("initial", std::string(""))) << ", refined by "
-      << Esc(sc["alignment"].value("refinement", std::string(""))) << "; scale " << FormatNumber(sc["alignment"].value("scale", 1.0), 5) << ".</p>";
+      << Esc(sc["alignment"].value("refinement", std::string("")))
+      << (sc["alignment"].value("refinement_kept", true) ? "" : " (discarded: it lowered the F-score at 2 tau)") << "; scale "
+      << FormatNumber(sc["alignment"].value("scale", 1.0), 5) << ".</p>";
     if (sc.contains("tanks_and_temples")) {
       o << "<table class='numbers'><tr><th>Tanks and Temples: tau</th><th>precision</th><th>recall</th><th>F-score</th><th>points (recon / scan)</th></tr>";
       for (const auto& t : sc["tanks_and_temples"])

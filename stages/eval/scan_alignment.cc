@@ -73,7 +73,25 @@ Sim3 IcpWithScale(const std::vector<Eigen::Vector3f>& src, const std::vector<Eig
 }  // namespace
 
 Sim3 RefineAlignmentToScan(const PointCloud& recon, const PointCloud& scan, const Sim3& init, const CropVolume* crop,
-                           const ScanAlignmentOptions& opt, std::vector<IcpStageReport>* stages) {
+                           const ScanAlignmentOptions& opt, std::vector<IcpStageReport>* stages, ScanAlignmentOutcome* outcome) {
+  // F-score at 2 tau between the (cropped, thinned) clouds under a transform: both directions,
+  // so that shrinking the reconstruction onto part of the scan does not count as better.
+  PointCloud scan_thin = crop ? Crop(scan, *crop) : scan;
+  scan_thin = UniformThin(scan_thin, opt.max_points);
+  auto share_within = [&](const Sim3& X) {
+    PointCloud s = Transformed(recon, X);
+    if (crop) s = Crop(s, *crop);
+    s = UniformThin(s, opt.max_points);
+    if (s.size() == 0 || scan_thin.size() == 0) return 0.0;
+    auto share = [&](const std::vector<float>& d) {
+      size_t n = 0;
+      for (float x : d) n += x <= 2 * opt.tau;
+      return double(n) / d.size();
+    };
+    const double p = share(NearestDistances(s.points, scan_thin.points)), r = share(NearestDistances(scan_thin.points, s.points));
+    return p + r > 0 ? 2 * p * r / (p + r) : 0.0;
+  };
+  const double initial_share = share_within(init);
   Sim3 T = init;
   struct Level { double voxel, corr; };
   const Level levels[] = {{opt.tau, 80 * opt.tau}, {opt.tau / 2, 20 * opt.tau}, {0, 2 * opt.tau}};
@@ -102,7 +120,11 @@ Sim3 RefineAlignmentToScan(const PointCloud& recon, const PointCloud& scan, cons
                   rep.scan_points, rep.inlier_share, rep.inlier_rmse);
     if (stages) stages->push_back(rep);
   }
-  return T;
+  const double refined_share = share_within(T);
+  const bool keep = refined_share >= initial_share;
+  spdlog::debug("scan alignment: F-score at 2 tau {:.4f} initially, {:.4f} refined: {}", initial_share, refined_share, keep ? "refinement kept" : "initial kept");
+  if (outcome) *outcome = {keep, initial_share, refined_share};
+  return keep ? T : init;
 }
 
 }  // namespace dage

@@ -26,8 +26,16 @@ struct ScanAlignmentOptions {
 };
 
 // Returns the reconstruction-to-scan similarity; `init` maps the reconstruction near the scan.
+// The refinement is kept only when it does not lower the F-score at 2 tau (both directions, so a
+// shrunken reconstruction does not pass) below the initial alignment's: clutter the scan does not
+// hold, outside a crop, can drag ICP off a good initial alignment. *outcome says which was
+// returned, with both scores.
+struct ScanAlignmentOutcome {
+  bool refinement_kept = true;
+  double initial_inlier_share = 0, refined_inlier_share = 0;  // F-score at 2 tau, on the thinned clouds
+};
 Sim3 RefineAlignmentToScan(const PointCloud& recon, const PointCloud& scan, const Sim3& init, const CropVolume* crop,
-                           const ScanAlignmentOptions& opt, std::vector<IcpStageReport>* stages);
+                           const ScanAlignmentOptions& opt, std::vector<IcpStageReport>* stages, ScanAlignmentOutcome* outcome = nullptr);
 
 PointCloud Transformed(const PointCloud& c, const Sim3& T);
 // Composition: (a * b)(x) = a(b(x)).

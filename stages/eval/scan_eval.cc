@@ -96,11 +96,15 @@ ScanEvalResult EvaluateAgainstScan(const PointCloud& recon_in, const Sim3& init,
 
   // Alignment.
   std::vector<IcpStageReport> stages;
+  ScanAlignmentOutcome outcome;
   r.recon_to_scan = init;
   if (opt.scan_icp) {
     ScanAlignmentOptions ao;
     ao.tau = taus[0];
-    r.recon_to_scan = RefineAlignmentToScan(recon_in, scan, init, have_crop ? &crop : nullptr, ao, &stages);
+    r.recon_to_scan = RefineAlignmentToScan(recon_in, scan, init, have_crop ? &crop : nullptr, ao, &stages, &outcome);
+    if (!outcome.refinement_kept && outcome.initial_inlier_share - outcome.refined_inlier_share > 0.01)
+      spdlog::warn("eval: ICP to the scan lowered the F-score at 2 tau ({:.3f} -> {:.3f}); the initial alignment is kept (a --crop around the "
+                   "scanned object helps)", outcome.initial_inlier_share, outcome.refined_inlier_share);
   }
   lap("alignment");
   const PointCloud recon = Transformed(recon_in, r.recon_to_scan);
@@ -115,6 +119,9 @@ ScanEvalResult EvaluateAgainstScan(const PointCloud& recon_in, const Sim3& init,
                        {"scale", r.recon_to_scan.s}};
   if (opt.scan_icp) {
     al["refinement"] = "Tanks and Temples: ICP point-to-point with scale, 20 iterations per stage";
+    al["refinement_kept"] = outcome.refinement_kept;
+    al["fscore_2tau_initial"] = outcome.initial_inlier_share;
+    al["fscore_2tau_refined"] = outcome.refined_inlier_share;
     for (const auto& st : stages)
       al["icp_stages"].push_back({{"voxel", st.voxel}, {"max_correspondence", st.max_correspondence}, {"recon_points", st.recon_points},
                                   {"scan_points", st.scan_points}, {"inlier_share", st.inlier_share}, {"inlier_rmse", st.inlier_rmse}});

@@ -200,7 +200,7 @@ std::string ColourBar(double lo, double hi, const std::string& label, double wid
   static int id = 0;
   const std::string gid = "cb" + std::to_string(id++);
   std::ostringstream o;
-  const double h = 46, bx = 10, bw = width - 20;
+  const double h = 46, bx = 22, bw = width - 44;  // room for the end ticks' labels
   o << "<svg class='colour-bar' xmlns='http://www.w3.org/2000/svg' width='" << width << "' height='" << h << "'><defs><linearGradient id='" << gid << "'>";
   for (int k = 0; k <= 10; ++k) o << "<stop offset='" << k * 10 << "%' stop-color='" << Hex(FalseColour(k / 10.0)) << "'/>";
   o << "</linearGradient></defs><rect x='" << bx << "' y='4' width='" << bw << "' height='12' fill='url(#" << gid << ")' stroke='#888'/>";
