@@ -15,6 +15,10 @@
 #include "stages/eval/metrics.h"
 #include "stages/ingest/ingest.h"
 #include "datasets/intrinsics_spec.h"
+#include "export/ply_io.h"
+#include "fusion/cloud_ops.h"
+#include "scene/json_utils.h"
+#include "base/json_file.h"
 #include "tests/test_util.h"
 
 using namespace dage;
@@ -168,6 +172,44 @@ TEST(ClassicalSynthetic, RingAtOneHeightKeepsItsOrientation) {
   EXPECT_NEAR(p.frames[0].intrinsics.cy, sc.intrinsics.cy, 5.0);
 }
 
+// Known poses (COLMAP's point_triangulator): the poses come out as given, and the sparse and
+// dense geometry lies on the scene's surface.
+TEST(ClassicalSynthetic, KnownPosesAreKeptAndTriangulated) {
+  const auto& sc = test::CachedScene(320, 240, 10);
+  const GroundTruth gt = LoadGroundTruth(test::CachedSceneDir(320, 240, 10));
+  ClassicalOptions opt;
+  ClassicalReport rep;
+  const KnownIntrinsics known = KnownIntrinsics::Shared(gt.intrinsics[0]);
+  const Prediction p = RunClassicalCore(test::FramesFromImages(sc.images), opt, &known, &rep, &gt.poses);
+  ASSERT_EQ(rep.registered, 10);
+  for (size_t i = 0; i < p.frames.size(); ++i) {
+    EXPECT_LT((p.frames[i].pose.t - gt.poses[i].t).norm(), 1e-9);
+    EXPECT_LT((p.frames[i].pose.R - gt.poses[i].R).norm(), 1e-9);
+  }
+  EXPECT_GT(rep.points, 500);
+  EXPECT_LT(rep.reprojection_rmse_px, 1.0);
+  // Sparse points on the surface: distance to the GT surface samples.
+  std::vector<Eigen::Vector3f> sparse;
+  for (const auto& sp : p.sparse.points) sparse.push_back(sp.xyz.cast<float>());
+  const NearestNeighbours nn(sc.surface.points);
+  std::vector<float> dist;
+  for (const auto& x : sparse) {
+    float d;
+    nn.Nearest(x, &d);
+    dist.push_back(d / float(sc.Extent()));
+  }
+  std::sort(dist.begin(), dist.end());
+  std::printf("[ known poses ] sparse distance to the surface / extent: median %.5f, 90 %% %.5f\n", dist[dist.size() / 2], dist[dist.size() * 9 / 10]);
+  EXPECT_LT(dist[dist.size() / 2], 0.002);  // the surface samples are 1 cm apart, about 0.001 of the extent
+  EXPECT_LT(dist[dist.size() * 9 / 10], 0.005);
+  const auto dm = EvaluateDepth(DepthMaps(p), sc.depth, false, 1.25);
+  std::printf("[ known poses ] %d points, RMSE %.3f px, dense AbsRel %.4f, coverage %.4f\n", rep.points, rep.reprojection_rmse_px, dm.abs_rel,
+              dm.coverage);
+  EXPECT_LT(dm.abs_rel, 0.02);
+  EXPECT_LT(std::abs(dm.scale - 1), 0.01);  // the given poses fix the scale
+  EXPECT_GE(dm.coverage, 0.80);
+}
+
 TEST(ClassicalReal, TempleSparseRing) {
   DAGE_REQUIRE_SHARED("datasets/templeSparseRing");
   const GroundTruth gt = LoadGroundTruth(test::SharedDir() + "/datasets/templeSparseRing");
@@ -227,6 +269,39 @@ TEST_P(ClassicalRobovision, RegistersTheRingWithRigIntrinsics) {
   RecordProperty("centre_rmse_rel_radius", std::to_string(tm.ate_rmse / radius));
   EXPECT_GE(reg, 10);
   EXPECT_LT(tm.ate_rmse, 0.03 * radius);
+}
+
+// With the rig's poses given (--poses CAPTURE), the whole pipeline makes a dense cloud that is
+// scored against the capture's reference scan, cropped to the scan's bounding box plus 5 mm
+// (a Tanks-and-Temples crop volume), at tau = 2 mm.
+TEST_P(ClassicalRobovision, DenseCloudWithKnownPosesAgainstTheReferenceScan) {
+  const std::string rel = "datasets/robovision/" + GetParam();
+  DAGE_REQUIRE_SHARED(rel);
+  const std::string dir = test::SharedDir() + "/" + rel;
+  test::TempDir t("robovision_poses");
+  const PointCloud ref = ReadPlyCloud(dir + "/reference.ply");
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e9f), hi = -lo;
+  for (const auto& p : ref.points) { lo = lo.cwiseMin(p); hi = hi.cwiseMax(p); }
+  lo.array() -= 0.005f;
+  hi.array() += 0.005f;
+  nlohmann::json crop = {{"class_name", "SelectionPolygonVolume"}, {"orthogonal_axis", "Y"}, {"axis_min", lo.y()}, {"axis_max", hi.y()},
+                         {"bounding_polygon", {{lo.x(), 0, lo.z()}, {hi.x(), 0, lo.z()}, {hi.x(), 0, hi.z()}, {lo.x(), 0, hi.z()}}}};
+  WriteJsonFile(t / "crop.json", crop);
+  std::string out;
+  const int rc = test::RunDage("reconstruct " + dir + " -o " + (t / "ws") + " --glob 'image_*.png' --poses " + dir + " --gt " + dir + " --gt-scan " +
+                                   dir + "/reference.ply --crop " + (t / "crop.json") + " --units m --tau 0.002,0.001 --mesh none --format ply",
+                               &out);
+  ASSERT_EQ(rc, 0) << out;
+  const auto s = ReadJsonFile(t / "ws/eval/summary.json");
+  const auto& tnt = s["scan"]["tanks_and_temples"];
+  ASSERT_EQ(tnt.size(), 2u);
+  std::printf("[ robovision known poses ] %s: Tanks and Temples tau 2 mm P %.3f R %.3f F %.3f; tau 1 mm F %.3f\n", GetParam().c_str(),
+              tnt[0]["precision"].get<double>(), tnt[0]["recall"].get<double>(), tnt[0]["fscore"].get<double>(), tnt[1]["fscore"].get<double>());
+  RecordProperty("fscore_2mm", std::to_string(tnt[0]["fscore"].get<double>()));
+  EXPECT_EQ(s["poses"]["registered"].get<int>(), 12);
+  EXPECT_GE(tnt[0]["recall"].get<double>(), 0.95);
+  EXPECT_GE(tnt[0]["fscore"].get<double>(), 0.75);
+  EXPECT_TRUE(std::filesystem::exists(t / "ws/eval/recon_error.ply"));
 }
 
 INSTANTIATE_TEST_SUITE_P(Real, ClassicalRobovision, ::testing::Values("2016_10_24__17_44_40", "2016_10_25__12_57_06"),
