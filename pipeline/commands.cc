@@ -98,6 +98,10 @@ int RunDemo(const std::string& ws, PipelineOptions opt, const RunOptions& run_in
   RunOptions run = run_in;
   run.workspace = ws;
   if (opt.eval.gt.empty()) opt.eval.gt = scene;
+  // The scene's visible surface samples stand in for a reference scan (Tanks and Temples and
+  // ETH3D-style scores, error clouds); metres.
+  if (opt.eval.gt_scan.empty()) opt.eval.gt_scan = scene + "/gt_points.ply";
+  if (opt.eval.units.empty()) opt.eval.units = "m";
   if (opt.exporter.formats == "colmap-bin,colmap-txt,ply") opt.exporter.formats = "colmap-bin,colmap-txt,dense,ply,bundler,glb";
   // A first run should finish in about a minute on two cores: full resolution gets the geometric
   // pass only (its photometric iteration costs ~0.8 s per 640x480 frame for about one point more

@@ -37,7 +37,7 @@ std::string Base64(const std::vector<uchar>& in) {
 std::string PngDataUri(const cv::Mat& rgb) {
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  if (bgr.cols > 320) cv::resize(bgr, bgr, cv::Size(320, bgr.rows * 320 / bgr.cols), 0, 0, cv::INTER_AREA);
+  if (bgr.cols > 280) cv::resize(bgr, bgr, cv::Size(280, bgr.rows * 280 / bgr.cols), 0, 0, cv::INTER_AREA);  // four abreast
   std::vector<uchar> buf;
   cv::imencode(".png", bgr, buf);
   return "data:image/png;base64," + Base64(buf);
