@@ -11,6 +11,9 @@
 #include "base/error.h"
 #include "stages/core/classical/classical_core.h"
 #include "stages/core/classical/features.h"
+#include "stages/core/classical/incremental_mapper.h"
+#include "stages/core/classical/matching.h"
+#include "stages/core/classical/model_guided_matching.h"
 #include "stages/core/classical/patch_match.h"
 #include "stages/eval/metrics.h"
 #include "stages/ingest/ingest.h"
@@ -208,6 +211,48 @@ TEST(ClassicalSynthetic, KnownPosesAreKeptAndTriangulated) {
   EXPECT_LT(dm.abs_rel, 0.02);
   EXPECT_LT(std::abs(dm.scale - 1), 0.01);  // the given poses fix the scale
   EXPECT_GE(dm.coverage, 0.80);
+}
+
+// Model-guided matching on exact geometry: with only neighbouring pairs verified, the pairs two
+// steps apart that the model says are co-visible get matches along its epipolar lines, and those
+// matches are right (the keypoint lands where the ground-truth depth sends its partner).
+TEST(ClassicalSynthetic, ModelGuidedMatchingFindsCovisiblePairs) {
+  const auto& sc = test::CachedScene(320, 240, 10);
+  const int n = int(sc.images.size());
+  std::vector<ImageFeatures> feats(n);
+  for (int i = 0; i < n; ++i) feats[i] = ExtractFeatures(sc.images[i], FeatureOptions{});
+  std::vector<Eigen::Matrix3d> K(n, sc.intrinsics.K());
+  MatchingOptions mo;
+  std::vector<std::pair<int, int>> neighbours;
+  for (int i = 0; i + 1 < n; ++i) neighbours.push_back({i, i + 1});
+  const auto verified = MatchAndVerify(feats, neighbours, K, true, mo);
+  ASSERT_GE(verified.size(), size_t(n - 2));
+  std::vector<SfmCamera> cams = {{sc.intrinsics.fx, sc.intrinsics.cx, sc.intrinsics.cy}};
+  MapperReport mrep;
+  const SfmReconstruction model = TriangulateWithKnownPoses(feats, verified, cams, std::vector<int>(n, 0), sc.poses, MapperOptions{}, &mrep);
+  const std::vector<cv::Size> sizes(n, cv::Size(320, 240));
+  const auto extra = ModelGuidedPairs(feats, sizes, model, verified, mo);
+  int two_steps = 0;
+  size_t good = 0, total = 0;
+  for (const auto& v : extra) {
+    EXPECT_GT(std::abs(v.j - v.i), 1) << "a verified pair came back";
+    two_steps += v.j - v.i == 2;
+    for (auto [a, b] : v.matches) {
+      const Eigen::Vector2d pa = feats[v.i].keypoints[a];
+      const float z = sc.depth[v.i].at<float>(int(pa.y()), int(pa.x()));
+      if (!(z > 0)) continue;
+      const Eigen::Vector3d Xc((pa.x() - sc.intrinsics.cx) / sc.intrinsics.fx * z, (pa.y() - sc.intrinsics.cy) / sc.intrinsics.fy * z, z);
+      const Eigen::Vector3d Xj = sc.poses[v.j].WorldToCamera(sc.poses[v.i].CameraToWorld(Xc));
+      const Eigen::Vector2d pj(sc.intrinsics.fx * Xj.x() / Xj.z() + sc.intrinsics.cx, sc.intrinsics.fy * Xj.y() / Xj.z() + sc.intrinsics.cy);
+      good += (pj - feats[v.j].keypoints[b]).norm() < 3.0;
+      ++total;
+    }
+  }
+  std::printf("[ model-guided ] %zu pairs added (%d two steps apart), %zu of %zu matches within 3 px of the truth\n", extra.size(), two_steps, good,
+              total);
+  EXPECT_GE(two_steps, n / 2);
+  ASSERT_GT(total, 200u);
+  EXPECT_GT(double(good) / total, 0.9);
 }
 
 TEST(ClassicalReal, TempleSparseRing) {

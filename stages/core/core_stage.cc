@@ -30,7 +30,7 @@ class CoreStage : public Stage {
  public:
   explicit CoreStage(CoreOptions& o) : o_(o) {}
   std::string Name() const override { return "core"; }
-  int AlgorithmVersion() const override { return 3; }  // 2: adaptive SIFT, guided matching, retries; 3: principal-point prior
+  int AlgorithmVersion() const override { return 4; }  // 2: adaptive SIFT, guided matching, retries; 3: principal-point prior; 4: model-guided matching
   std::vector<OptionSection> Options() override {
     return {MakeSection("Core", "core", o_),
             MakeSection("Features", "core", o_.classical.features),
@@ -61,7 +61,7 @@ class CoreStage : public Stage {
       rep = {{"core", "classical"}, {"registered", cr.registered}, {"unregistered", cr.unregistered}, {"focal_initial", cr.focal_initial},
              {"focal_final", cr.focal_final}, {"reprojection_rmse_px", cr.reprojection_rmse_px}, {"points", cr.points},
              {"mean_track_length", cr.mean_track_length}, {"seconds_sparse", cr.seconds_sparse}, {"seconds_dense", cr.seconds_dense},
-             {"features_per_image", cr.features_per_image}, {"intrinsics_given", known.has_value()}, {"poses_given", !poses.empty()}};
+             {"features_per_image", cr.features_per_image}, {"intrinsics_given", known.has_value()}, {"poses_given", !poses.empty()}, {"model_guided_pairs", cr.model_guided_pairs}};
     } else {
       std::optional<Intrinsics> known;
       // (The network takes one focal for the whole set: a rig file is refused here.)

@@ -14,6 +14,7 @@
 #include "stages/core/classical/incremental_mapper.h"
 #include "stages/core/classical/matching.h"
 #include "stages/core/classical/model_checks.h"
+#include "stages/core/classical/model_guided_matching.h"
 #include "stages/core/classical/depth_prior.h"
 #include "stages/core/classical/patch_match.h"
 
@@ -133,6 +134,39 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   SfmReconstruction rec = known_poses ? TriangulateWithKnownPoses(feats, verified, cams, cam_of, *known_poses, mo, &mrep)
                                       : RunIncrementalMapper(feats, verified, cams, cam_of, mo, names, &mrep);
   if (mrep.registered < 2) Fail("", "structure from motion registered fewer than 2 frames", "give more overlapping images");
+  // A second pass with the pairs the first model says should match (small exhaustive sets, where
+  // every link around the views counts). Kept only when it registers as many frames, passes the
+  // checks and does not raise the reprojection error much. Only with known focal lengths: with a
+  // self-calibrated focal the model's epipolar lines are looser, and on templeSparseRing the
+  // extra pairs moved the cameras 1.4 -> 1.8 mm.
+  const bool exhaustive = opt.matching.mode == "exhaustive" || (opt.matching.mode == "auto" && n <= opt.matching.exhaustive_max_frames);
+  int model_guided_pairs = 0;
+  if (opt.matching.model_guided && focal_known && exhaustive && !known_poses && CheckModel(rec, mo, names).ok) {
+    std::vector<cv::Size> sizes;
+    for (const auto& f : frames) sizes.emplace_back(f.width, f.height);
+    std::vector<VerifiedPair> extra = ModelGuidedPairs(feats, sizes, rec, verified, opt.matching);
+    if (!extra.empty()) {
+      std::vector<VerifiedPair> all = verified;
+      for (auto& e : extra) all.push_back(std::move(e));
+      try {
+        MapperReport mrep2;
+        SfmReconstruction rec2 = RunIncrementalMapper(feats, all, cams, cam_of, mo, names, &mrep2);
+        const bool better = mrep2.registered >= mrep.registered && CheckModel(rec2, mo, names).ok &&
+                            mrep2.final_rmse_px <= 1.5 * mrep.final_rmse_px + 0.1;
+        spdlog::info("classical: model-guided second pass: {} frames, {} points, RMSE {:.3f} px ({} first pass: {} frames, {} points, {:.3f} px)",
+                     mrep2.registered, mrep2.points, mrep2.final_rmse_px, better ? "kept over the" : "dropped for the", mrep.registered, mrep.points,
+                     mrep.final_rmse_px);
+        if (better) {
+          model_guided_pairs = int(all.size() - verified.size());
+          rec = std::move(rec2);
+          mrep = mrep2;
+          verified = std::move(all);
+        }
+      } catch (const Error& e) {
+        spdlog::info("classical: model-guided second pass failed ({}); the first model stays", e.what());
+      }
+    }
+  }
   if (const ModelCheck check = CheckModel(rec, mo, names); !check.ok)
     Fail("", "the sparse model fails its checks: " + check.reason,
          "give more overlapping views or --intrinsics (the thresholds are --Mapper.check_*)");
@@ -194,6 +228,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     report->seconds_sparse = std::chrono::duration<double>(t1 - t0).count();
     report->seconds_dense = std::chrono::duration<double>(t2 - t1).count();
     for (int i = 0; i < n; ++i) report->features_per_image[frames[i].name] = int(feats[i].keypoints.size());
+    report->model_guided_pairs = model_guided_pairs;
   }
   if (!mrep.unregistered.empty()) {
     std::string missing;

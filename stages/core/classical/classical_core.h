@@ -21,6 +21,7 @@ struct ClassicalReport {
   double mean_track_length = 0;
   double seconds_sparse = 0, seconds_dense = 0;
   std::map<std::string, int> features_per_image;
+  int model_guided_pairs = 0;          // pairs the model-guided pass added (0 when it did not run or was dropped)
 };
 
 // known_intrinsics (may be null): fixed cameras, one for every frame or one per image.

@@ -39,64 +39,6 @@ std::vector<std::pair<int, int>> MutualRatioMatches(cv::flann::Index& ia, cv::fl
   }
   return out;
 }
-
-// Guided matching (as COLMAP's guided_matching): with the pair's epipolar geometry known, each
-// keypoint is compared only with the keypoints of the other image within max_error_px of its
-// epipolar line (checked both ways), and the ratio and mutual tests run among those. Far fewer
-// candidates compete, so a view change that defeats the global ratio test (30 degrees around a
-// rounded, weakly textured object) still yields matches, and tracks reach a third view.
-std::vector<std::pair<int, int>> GuidedMatches(const ImageFeatures& fa, const ImageFeatures& fb, const Eigen::Matrix3d& F, double max_error_px,
-                                               double ratio) {
-  const int na = int(fa.keypoints.size()), nb = int(fb.keypoints.size());
-  constexpr float kInf = std::numeric_limits<float>::infinity();
-  // Best and second-best descriptor distances (squared) per keypoint, within the band.
-  std::vector<int> best_a(na, -1), best_b(nb, -1);
-  std::vector<float> d1a(na, kInf), d2a(na, kInf), d1b(nb, kInf), d2b(nb, kInf);
-  std::vector<Eigen::Vector3d> xb(nb);
-  for (int k = 0; k < nb; ++k) xb[k] = fb.keypoints[k].homogeneous();
-  auto offer = [](int cand, float d, int* best, float* d1, float* d2) {
-    if (d < *d1) {
-      *d2 = *d1;
-      *d1 = d;
-      *best = cand;
-    } else if (d < *d2) {
-      *d2 = d;
-    }
-  };
-  const Eigen::Matrix3d Ft = F.transpose();
-  for (int a = 0; a < na; ++a) {
-    const Eigen::Vector3d xa = fa.keypoints[a].homogeneous();
-    Eigen::Vector3d l = F * xa;  // epipolar line of a in image b
-    const double ln = std::hypot(l.x(), l.y());
-    if (ln < 1e-12) continue;
-    l /= ln;
-    const float* da = fa.descriptors.ptr<float>(a);
-    for (int b = 0; b < nb; ++b) {
-      if (std::abs(l.dot(xb[b])) > max_error_px) continue;
-      Eigen::Vector3d lb = Ft * xb[b];  // epipolar line of b in image a
-      const double lbn = std::hypot(lb.x(), lb.y());
-      if (lbn < 1e-12 || std::abs(lb.dot(xa)) > max_error_px * lbn) continue;
-      const float* db = fb.descriptors.ptr<float>(b);
-      float d = 0;
-      for (int c = 0; c < 128; ++c) {
-        const float e = da[c] - db[c];
-        d += e * e;
-      }
-      offer(b, d, &best_a[a], &d1a[a], &d2a[a]);
-      offer(a, d, &best_b[b], &d1b[b], &d2b[b]);
-    }
-  }
-  const float r2 = float(ratio * ratio);
-  std::vector<std::pair<int, int>> out;
-  for (int a = 0; a < na; ++a) {
-    const int b = best_a[a];
-    if (b < 0 || best_b[b] != a) continue;
-    if (d1a[a] > r2 * d2a[a] || d1b[b] > r2 * d2b[b]) continue;
-    out.emplace_back(a, b);
-  }
-  return out;
-}
-
 }  // namespace
 
 std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& feats, const MatchingOptions& opt) {
@@ -157,6 +99,63 @@ std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& f
     }
   }
   return {pairs.begin(), pairs.end()};
+}
+
+// Guided matching (as COLMAP's guided_matching): with the pair's epipolar geometry known, each
+// keypoint is compared only with the keypoints of the other image within max_error_px of its
+// epipolar line (checked both ways), and the ratio and mutual tests run among those. Far fewer
+// candidates compete, so a view change that defeats the global ratio test (30 degrees around a
+// rounded, weakly textured object) still yields matches, and tracks reach a third view.
+std::vector<std::pair<int, int>> GuidedMatches(const ImageFeatures& fa, const ImageFeatures& fb, const Eigen::Matrix3d& F, double max_error_px,
+                                               double ratio) {
+  const int na = int(fa.keypoints.size()), nb = int(fb.keypoints.size());
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  // Best and second-best descriptor distances (squared) per keypoint, within the band.
+  std::vector<int> best_a(na, -1), best_b(nb, -1);
+  std::vector<float> d1a(na, kInf), d2a(na, kInf), d1b(nb, kInf), d2b(nb, kInf);
+  std::vector<Eigen::Vector3d> xb(nb);
+  for (int k = 0; k < nb; ++k) xb[k] = fb.keypoints[k].homogeneous();
+  auto offer = [](int cand, float d, int* best, float* d1, float* d2) {
+    if (d < *d1) {
+      *d2 = *d1;
+      *d1 = d;
+      *best = cand;
+    } else if (d < *d2) {
+      *d2 = d;
+    }
+  };
+  const Eigen::Matrix3d Ft = F.transpose();
+  for (int a = 0; a < na; ++a) {
+    const Eigen::Vector3d xa = fa.keypoints[a].homogeneous();
+    Eigen::Vector3d l = F * xa;  // epipolar line of a in image b
+    const double ln = std::hypot(l.x(), l.y());
+    if (ln < 1e-12) continue;
+    l /= ln;
+    const float* da = fa.descriptors.ptr<float>(a);
+    for (int b = 0; b < nb; ++b) {
+      if (std::abs(l.dot(xb[b])) > max_error_px) continue;
+      Eigen::Vector3d lb = Ft * xb[b];  // epipolar line of b in image a
+      const double lbn = std::hypot(lb.x(), lb.y());
+      if (lbn < 1e-12 || std::abs(lb.dot(xa)) > max_error_px * lbn) continue;
+      const float* db = fb.descriptors.ptr<float>(b);
+      float d = 0;
+      for (int c = 0; c < 128; ++c) {
+        const float e = da[c] - db[c];
+        d += e * e;
+      }
+      offer(b, d, &best_a[a], &d1a[a], &d2a[a]);
+      offer(a, d, &best_b[b], &d1b[b], &d2b[b]);
+    }
+  }
+  const float r2 = float(ratio * ratio);
+  std::vector<std::pair<int, int>> out;
+  for (int a = 0; a < na; ++a) {
+    const int b = best_a[a];
+    if (b < 0 || best_b[b] != a) continue;
+    if (d1a[a] > r2 * d2a[a] || d1b[b] > r2 * d2b[b]) continue;
+    out.emplace_back(a, b);
+  }
+  return out;
 }
 
 std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats, const std::vector<std::pair<int, int>>& pairs,

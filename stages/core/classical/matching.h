@@ -17,6 +17,12 @@ struct VerifiedPair {
   int homography_inliers = 0;  // matches a homography explains (F-only verification); many = planar or pure rotation
 };
 
+// Matching along epipolar lines of a known F (x_b^T F x_a = 0, pixels): each keypoint is
+// compared only with the other image's keypoints within max_error_px of its line (both ways),
+// then the ratio and mutual tests run among those.
+std::vector<std::pair<int, int>> GuidedMatches(const ImageFeatures& fa, const ImageFeatures& fb, const Eigen::Matrix3d& F, double max_error_px,
+                                               double ratio);
+
 // Candidate pairs: all pairs, or a sequential window plus bag-of-words loop candidates.
 std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& feats, const MatchingOptions& opt);
 

@@ -35,6 +35,9 @@ struct MatchingOptions {
   double max_error_px = 2.0;
   double confidence = 0.9999;
   int guided_max_inliers = 150;
+  bool model_guided = true;
+  double model_guided_min_covisible = 0.2;
+  double model_guided_max_angle_deg = 60;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(mode, "auto|exhaustive|sequential", "Which image pairs are matched");
     DAGE_OPTION(exhaustive_max_frames, "count", "auto: exhaustive up to this many frames, else sequential");
@@ -46,6 +49,9 @@ struct MatchingOptions {
     DAGE_OPTION(max_error_px, "px", "RANSAC epipolar threshold");
     DAGE_OPTION(confidence, "probability", "RANSAC confidence");
     DAGE_OPTION(guided_max_inliers, "count", "Exhaustive matching with known focal lengths: pairs with fewer inliers are matched again along their epipolar lines (0: off)");
+    DAGE_OPTION(model_guided, "", "Exhaustive matching with known focal lengths: after a first model, unmatched co-visible pairs are matched along its epipolar lines and the model is rebuilt");
+    DAGE_OPTION(model_guided_min_covisible, "fraction", "Model-guided matching: share of either image's model points the other must see");
+    DAGE_OPTION(model_guided_max_angle_deg, "deg", "Model-guided matching: largest angle between the two viewing rays of a co-visible point");
   }
 };
 
