@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <regex>
+#include <sstream>
 
 #include "datasets/loaders.h"
 #include "base/atomic_file.h"
@@ -95,7 +96,9 @@ TEST(EvalReport, RendersInHeadlessChromium) {
       "if(im[i].complete&&im[i].naturalWidth>0)ok++;document.body.setAttribute('data-images',im.length+'/'+ok);});</script>";
   html.insert(html.rfind("</body>"), probe);
   WriteFileAtomically(t / "report.html", html);
-  const std::string cmd = browser + " --headless --no-sandbox --disable-gpu --enable-logging=stderr --v=0 --virtual-time-budget=5000 --dump-dom file://" +
+  // Software WebGL (SwiftShader) for the report's 3D view, opted into as Chromium asks.
+  const std::string cmd = browser + " --headless --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader --enable-logging=stderr --v=0"
+                          " --virtual-time-budget=5000 --dump-dom file://" +
                           (t / "report.html") + " > " + (t / "dom.html") + " 2> " + (t / "console.log");
   ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadFile(t / "console.log");
   const std::string dom = ReadFile(t / "dom.html"), console = ReadFile(t / "console.log");
@@ -104,6 +107,12 @@ TEST(EvalReport, RendersInHeadlessChromium) {
   EXPECT_GT(std::stoi(m[1]), 0);
   EXPECT_EQ(m[1], m[2]) << "some images did not decode";
   EXPECT_NE(dom.find("<svg"), std::string::npos);
-  EXPECT_EQ(console.find("CONSOLE"), std::string::npos) << console;
+  // Every console message the page logged, except the GL driver's own performance notes (the
+  // 3D view reads its pixels back once, which SwiftShader reports as a stall).
+  std::istringstream lines(console);
+  std::string line, page_messages;
+  while (std::getline(lines, line))
+    if (line.find("CONSOLE") != std::string::npos && line.find("GL Driver Message") == std::string::npos) page_messages += line + "\n";
+  EXPECT_TRUE(page_messages.empty()) << page_messages;
   EXPECT_EQ(console.find("Uncaught"), std::string::npos) << console;
 }
