@@ -1,5 +1,6 @@
 // LoadColmapModel: a COLMAP sparse model as reference poses.
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include "datasets/loaders.h"
@@ -31,6 +32,15 @@ GroundTruth LoadColmapModel(const std::string& dir, const SelectOptions& sel) {
     gt.image_paths.push_back("");
     gt.intrinsics.push_back(in);
     gt.poses.push_back(Pose::FromWorldToCamera(q.normalized().toRotationMatrix(), Eigen::Vector3d(im->tvec[0], im->tvec[1], im->tvec[2])));
+  }
+  for (const auto& [id, c] : m.cameras) {
+    const ColmapPinhole k = ColmapPinholeOf(c);
+    const size_t first = (c.model == "SIMPLE_RADIAL" || c.model == "RADIAL") ? 3 : c.model == "OPENCV" ? 4 : c.params.size();
+    for (size_t p = first; p < c.params.size(); ++p)
+      if (std::abs(c.params[p]) > 1e-9) {
+        gt.distorted_cameras.push_back("camera " + std::to_string(id) + " (" + c.model + ", fx " + std::to_string(k.fx) + ")");
+        break;
+      }
   }
   gt.metric = false;
   return Select(gt, sel);

@@ -59,6 +59,7 @@ const std::vector<OptionAlias>& OptionAliases() {
       {"--metric", "Eval.metric", "true"},
       {"--gt-scan", "Eval.gt_scan", ""},
       {"--poses", "Core.poses", ""},
+      {"--from-colmap", "Core.poses", ""},
       {"--gt-transform", "Eval.gt_transform", ""},
       {"--crop", "Eval.crop", ""},
       {"--dtu-obs-mask", "Eval.dtu_obs_mask", ""},

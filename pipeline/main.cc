@@ -85,8 +85,9 @@ int main(int argc, char** argv) {
   std::map<std::string, PipelineFlags> flags_of;  // per subcommand (each binds its own values)
 
   auto* rec = app.add_subcommand("reconstruct", "Run the whole pipeline on a folder of images or a video");
-  std::string input_arg;  // set after the config file, which must not override it
-  rec->add_option("INPUT", input_arg, "Folder of images or a video file")->required();
+  std::string input_arg, images_arg;  // set after the config file, which must not override it
+  rec->add_option("INPUT", input_arg, "Folder of images or a video file");
+  rec->add_option("--images", images_arg, "The images folder (instead of INPUT; with --from-colmap MODEL, COLMAP's image_path)");
   rec->add_option("-o,--output", run.workspace, "Workspace folder")->required();
   AddPipelineFlags(rec, flags_of["reconstruct"], run, sections);
 
@@ -168,6 +169,10 @@ int main(int argc, char** argv) {
     }
     if (*rec) {
       ApplyPipelineFlags(flags_of["reconstruct"], sections);
+      if (!input_arg.empty() && !images_arg.empty() && input_arg != images_arg)
+        Fail("--images", "and INPUT name different folders", "give the images once");
+      if (input_arg.empty()) input_arg = images_arg;
+      if (input_arg.empty()) Fail("INPUT", "dage reconstruct needs the images", "give a folder of images or a video (or --images DIR)");
       opts.ingest.input = input_arg;
       const auto out = RunPipeline(opts, run);
       PrintOutcomes(out);

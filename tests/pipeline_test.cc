@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <sstream>
 #include <thread>
 
 #include "base/atomic_file.h"
@@ -250,4 +251,44 @@ TEST(Cli, IngestNamesTheFilesItDoesNotRead) {
   std::string out;
   ASSERT_EQ(test::RunDage("reconstruct " + (t / "in") + " -o " + (t / "ws") + " --until ingest", &out), 0) << out;
   EXPECT_NE(out.find("ignored 1 file(s) that are not images: notes.txt"), std::string::npos) << out;
+}
+
+// A COLMAP model handed back (COLMAP's densify-an-existing-reconstruction use): the exported
+// sparse model of one run, given as --from-colmap with --images, reproduces that run's poses,
+// and a distorted COLMAP camera is refused as known intrinsics with a one-line reason.
+TEST(Interop, FromColmapKeepsTheModelsPoses) {
+  const std::string scene = test::CachedSceneDir(320, 240, 10);
+  test::TempDir t("from_colmap");
+  std::string out;
+  ASSERT_EQ(test::RunDage("reconstruct " + scene + "/images -o " + (t / "a") + " --Classical.dense false --mesh none --format colmap-txt", &out), 0) << out;
+  ASSERT_EQ(test::RunDage("reconstruct --from-colmap " + (t / "a/export/sparse_txt/0") + " --images " + scene + "/images -o " + (t / "b") +
+                              " --Classical.dense false --mesh none --format colmap-txt",
+                          &out),
+            0)
+      << out;
+  const auto a = ReadJsonFile(t / "a/core/prediction.json"), b = ReadJsonFile(t / "b/core/prediction.json");
+  ASSERT_EQ(a["frames"].size(), b["frames"].size());
+  for (size_t i = 0; i < a["frames"].size(); ++i) {
+    const auto pa = a["frames"][i]["pose_c2w"].get<std::vector<std::vector<double>>>(), pb = b["frames"][i]["pose_c2w"].get<std::vector<std::vector<double>>>();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) EXPECT_NEAR(pa[r][c], pb[r][c], 1e-6) << "frame " << i;
+  }
+  // The same model with a radial distortion coefficient: refused as intrinsics.
+  std::filesystem::create_directories(t / "distorted");
+  for (const char* f : {"images.txt", "points3D.txt"}) std::filesystem::copy_file(t / ("a/export/sparse_txt/0/" + std::string(f)), t / ("distorted/" + std::string(f)));
+  std::string cams = ReadFile(t / "a/export/sparse_txt/0/cameras.txt"), edited;
+  std::istringstream lines(cams);
+  for (std::string line; std::getline(lines, line);) {
+    if (!line.empty() && line[0] != '#') {
+      std::istringstream w(line);
+      std::string id, model, width, height, fx, fy, cx, cy;
+      w >> id >> model >> width >> height >> fx >> fy >> cx >> cy;
+      ASSERT_EQ(model, "PINHOLE");
+      line = id + " OPENCV " + width + " " + height + " " + fx + " " + fy + " " + cx + " " + cy + " 0.05 0 0 0";
+    }
+    edited += line + "\n";
+  }
+  WriteFileAtomically(t / "distorted/cameras.txt", edited);
+  EXPECT_EQ(test::RunDage("reconstruct --from-colmap " + (t / "distorted") + " --images " + scene + "/images -o " + (t / "c") + " --mesh none", &out), 2);
+  EXPECT_NE(out.find("lens distortion"), std::string::npos) << out;
 }
