@@ -7,6 +7,7 @@
 # (DISABLED_ cases, tens of minutes) runs only when named there.
 set -euo pipefail
 cd "$(dirname "$0")"
+export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$PWD}" CCACHE_NOHASHDIR="${CCACHE_NOHASHDIR:-1}"  # as build.sh (the fuzz build too)
 ./build.sh
 tiers=${DAGE_TEST_TIERS:-unit integration real-data fuzz}
 status=0
@@ -32,7 +33,8 @@ for tier in $tiers; do
     if command -v clang++ >/dev/null && echo 'extern "C" int LLVMFuzzerTestOneInput(const char*, unsigned long){return 0;}' |
          clang++ -x c++ -fsanitize=fuzzer,address,undefined -o /dev/null - 2>/dev/null; then
       gen=(); command -v ninja >/dev/null && gen=(-G Ninja)
-      [ -f build-fuzz/CMakeCache.txt ] || CC=clang CXX=clang++ cmake -S . -B build-fuzz "${gen[@]}" -DDAGE_FUZZ=ON \
+      launcher=(); command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+      [ -f build-fuzz/CMakeCache.txt ] || CC=clang CXX=clang++ cmake -S . -B build-fuzz "${gen[@]}" "${launcher[@]}" -DDAGE_FUZZ=ON \
         -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDAGE_FUZZ_SECONDS="${DAGE_FUZZ_SECONDS:-30}"
       cmake --build build-fuzz -j "$(nproc)"
       ctest --test-dir build-fuzz --output-on-failure -j 2 2>&1 | tee "$log" || { status=1; result=FAILED; }
