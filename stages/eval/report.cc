@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "stages/eval/html_text.h"
 #include "stages/eval/report_viewer.h"
 #include "stages/eval/svg_plot.h"
 
@@ -15,24 +16,6 @@ namespace {
 
 const char* kGtColour = "#1f5fa8";
 const char* kEstColour = "#d62728";
-
-std::string Base64(const std::vector<uchar>& in) {
-  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  size_t i = 0;
-  for (; i + 2 < in.size(); i += 3) {
-    const uint32_t v = (in[i] << 16) | (in[i + 1] << 8) | in[i + 2];
-    out += t[v >> 18]; out += t[(v >> 12) & 63]; out += t[(v >> 6) & 63]; out += t[v & 63];
-  }
-  if (i + 1 == in.size()) {
-    const uint32_t v = in[i] << 16;
-    out += t[v >> 18]; out += t[(v >> 12) & 63]; out += "==";
-  } else if (i + 2 == in.size()) {
-    const uint32_t v = (in[i] << 16) | (in[i + 1] << 8);
-    out += t[v >> 18]; out += t[(v >> 12) & 63]; out += t[(v >> 6) & 63]; out += '=';
-  }
-  return out;
-}
 
 std::string PngDataUri(const cv::Mat& rgb) {
   cv::Mat bgr;
@@ -51,17 +34,6 @@ cv::Mat ColourMap(const cv::Mat& d, double lo, double hi, const cv::Mat& valid) 
       if (valid.at<uchar>(y, x) && std::isfinite(v)) out.at<cv::Vec3b>(y, x) = FalseColour((v - lo) / std::max(1e-9, hi - lo));
     }
   return out;
-}
-
-std::string Esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else o += c;
-  }
-  return o;
 }
 
 // How a summary number is shown: L a length (scene units), P a share (shown in %), E a share of
@@ -111,7 +83,7 @@ std::string Table(const nlohmann::json& sec, const std::string& units) {
     else if (v.is_string()) text = v.get<std::string>();
     else if (v.is_boolean()) text = v.get<bool>() ? "yes" : "no";
     else continue;
-    o << "<tr><th>" << Esc(label) << "</th><td>" << Esc(text) << "</td></tr>";
+    o << "<tr><th>" << HtmlEscape(label) << "</th><td>" << HtmlEscape(text) << "</td></tr>";
   }
   o << "</table>";
   return o.str();
@@ -202,7 +174,7 @@ std::string FramesSection(const ReportData& d) {
         if (g > 0 && p > 0) { both.at<uchar>(y, x) = 1; err.at<float>(y, x) = std::abs(p - g) / g; }
       }
     if (hi <= lo) { lo = 0; hi = 1; }
-    o << "<h3>" << Esc(f.name) << "</h3><div class='row'>";
+    o << "<h3>" << HtmlEscape(f.name) << "</h3><div class='row'>";
     o << "<figure><img alt='image' src='" << PngDataUri(f.image) << "'><figcaption>image</figcaption></figure>";
     o << "<figure><img alt='predicted depth' src='" << PngDataUri(ColourMap(f.pred_depth, lo, hi, pvalid)) << "'><figcaption>predicted depth (black: none)</figcaption></figure>";
     o << "<figure><img alt='ground-truth depth' src='" << PngDataUri(ColourMap(f.gt_depth, lo, hi, gvalid)) << "'><figcaption>ground-truth depth</figcaption></figure>";
@@ -234,17 +206,17 @@ std::string RenderHtmlReport(const ReportData& d) {
        "details{margin-top:16px}</style></head><body>";
   const auto text = [&](const nlohmann::json& j, const char* key) { return j.contains(key) && j[key].is_string() ? j[key].get<std::string>() : std::string("none"); };
   o << "<h1>dage evaluation</h1><p class='sub'>";
-  if (d.summary.contains("cloud_file")) o << "Cloud: " << Esc(text(d.summary, "cloud_file")) << " &middot; ";
-  o << "ground truth: " << Esc(text(d.summary, "gt"));
-  if (d.summary.contains("scan")) o << " &middot; scan: " << Esc(text(d.summary["scan"], "file"));
-  o << " &middot; lengths in " << Esc(d.units) << "</p><div id='js-errors'></div>";
+  if (d.summary.contains("cloud_file")) o << "Cloud: " << HtmlEscape(text(d.summary, "cloud_file")) << " &middot; ";
+  o << "ground truth: " << HtmlEscape(text(d.summary, "gt"));
+  if (d.summary.contains("scan")) o << " &middot; scan: " << HtmlEscape(text(d.summary["scan"], "file"));
+  o << " &middot; lengths in " << HtmlEscape(d.units) << "</p><div id='js-errors'></div>";
   o << "<section id='headline'><div class='cards'>";
   for (const Card& c : Headline(d))
-    o << "<div class='card'><div class='t'>" << Esc(c.title) << "</div><div class='v'>" << Esc(c.value) << "</div><div class='d'>" << Esc(c.detail) << "</div></div>";
+    o << "<div class='card'><div class='t'>" << HtmlEscape(c.title) << "</div><div class='v'>" << HtmlEscape(c.value) << "</div><div class='d'>" << HtmlEscape(c.detail) << "</div></div>";
   o << "</div></section>";
 
   if (!d.view_cloud.points.empty()) {
-    o << "<h2>3D view</h2><p class='note'>" << Esc(d.view_caption) << " &middot; drag to orbit, wheel to zoom, double-click to reset</p>";
+    o << "<h2>3D view</h2><p class='note'>" << HtmlEscape(d.view_caption) << " &middot; drag to orbit, wheel to zoom, double-click to reset</p>";
     o << CloudViewerHtml(d.view_cloud, d.view_points, "cloud-view");
     if (d.view_colour_max > 0) o << "<div>" << ColourBar(0, d.view_colour_max, "distance to the reference (" + d.units + ")", 420) << "</div>";
   }
@@ -259,14 +231,14 @@ std::string RenderHtmlReport(const ReportData& d) {
   }
   if (d.summary.contains("scan")) {
     const auto& sc = d.summary["scan"];
-    o << "<h2>Against the scan</h2><p class='note'>Alignment: " << Esc(sc["alignment"].value("initial", std::string(""))) << ", refined by "
-      << Esc(sc["alignment"].value("refinement", std::string("")))
+    o << "<h2>Against the scan</h2><p class='note'>Alignment: " << HtmlEscape(sc["alignment"].value("initial", std::string(""))) << ", refined by "
+      << HtmlEscape(sc["alignment"].value("refinement", std::string("")))
       << (sc["alignment"].value("refinement_kept", true) ? "" : " (discarded: it lowered the F-score at 2 tau)") << "; scale "
       << FormatNumber(sc["alignment"].value("scale", 1.0), 5) << ".</p>";
     if (sc.contains("tanks_and_temples")) {
       o << "<table class='numbers'><tr><th>Tanks and Temples: tau</th><th>precision</th><th>recall</th><th>F-score</th><th>points (recon / scan)</th></tr>";
       for (const auto& t : sc["tanks_and_temples"])
-        o << "<tr><td>" << FormatNumber(t["tau"].get<double>()) << " " << Esc(d.units) << "</td><td>" << FormatNumber(100 * t["precision"].get<double>())
+        o << "<tr><td>" << FormatNumber(t["tau"].get<double>()) << " " << HtmlEscape(d.units) << "</td><td>" << FormatNumber(100 * t["precision"].get<double>())
           << " %</td><td>" << FormatNumber(100 * t["recall"].get<double>()) << " %</td><td>" << FormatNumber(100 * t["fscore"].get<double>()) << " %</td><td>"
           << t["recon_points"].get<size_t>() << " / " << t["scan_points"].get<size_t>() << "</td></tr>";
       o << "</table>";
@@ -274,16 +246,16 @@ std::string RenderHtmlReport(const ReportData& d) {
     if (sc.contains("eth3d")) {
       o << "<table class='numbers'><tr><th>ETH3D-style: tolerance</th><th>accuracy</th><th>completeness</th><th>F1</th></tr>";
       for (const auto& t : sc["eth3d"])
-        o << "<tr><td>" << FormatNumber(t["tolerance"].get<double>()) << " " << Esc(d.units) << "</td><td>" << FormatNumber(100 * t["accuracy"].get<double>())
+        o << "<tr><td>" << FormatNumber(t["tolerance"].get<double>()) << " " << HtmlEscape(d.units) << "</td><td>" << FormatNumber(100 * t["accuracy"].get<double>())
           << " %</td><td>" << FormatNumber(100 * t["completeness"].get<double>()) << " %</td><td>" << FormatNumber(100 * t["f1"].get<double>()) << " %</td></tr>";
       o << "</table>";
     }
     if (sc.contains("dtu")) {
       const auto& t = sc["dtu"];
       o << "<table class='numbers'><tr><th>DTU</th><th>accuracy</th><th>completeness</th><th>overall</th><th>spacing / cut-off</th></tr><tr><td>mean distance</td><td>"
-        << FormatNumber(t["accuracy"].get<double>()) << " " << Esc(d.units) << "</td><td>" << FormatNumber(t["completeness"].get<double>()) << " " << Esc(d.units)
-        << "</td><td>" << FormatNumber(t["overall"].get<double>()) << " " << Esc(d.units) << "</td><td>" << FormatNumber(t["spacing"].get<double>()) << " / "
-        << FormatNumber(t["max_distance"].get<double>()) << " " << Esc(d.units) << "</td></tr></table>";
+        << FormatNumber(t["accuracy"].get<double>()) << " " << HtmlEscape(d.units) << "</td><td>" << FormatNumber(t["completeness"].get<double>()) << " " << HtmlEscape(d.units)
+        << "</td><td>" << FormatNumber(t["overall"].get<double>()) << " " << HtmlEscape(d.units) << "</td><td>" << FormatNumber(t["spacing"].get<double>()) << " / "
+        << FormatNumber(t["max_distance"].get<double>()) << " " << HtmlEscape(d.units) << "</td></tr></table>";
     }
     o << "<div class='row'>";
     for (const auto& c : d.pr_curves) {

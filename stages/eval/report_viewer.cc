@@ -1,5 +1,7 @@
 #include "stages/eval/report_viewer.h"
 
+#include "stages/eval/html_text.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -8,25 +10,6 @@
 
 namespace dage {
 namespace {
-
-std::string Base64(const std::vector<uint8_t>& in) {
-  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  out.reserve((in.size() + 2) / 3 * 4);
-  size_t i = 0;
-  for (; i + 2 < in.size(); i += 3) {
-    const uint32_t v = (in[i] << 16) | (in[i + 1] << 8) | in[i + 2];
-    out += t[v >> 18]; out += t[(v >> 12) & 63]; out += t[(v >> 6) & 63]; out += t[v & 63];
-  }
-  if (i + 1 == in.size()) {
-    const uint32_t v = in[i] << 16;
-    out += t[v >> 18]; out += t[(v >> 12) & 63]; out += "==";
-  } else if (i + 2 == in.size()) {
-    const uint32_t v = (in[i] << 16) | (in[i + 1] << 8);
-    out += t[v >> 18]; out += t[(v >> 12) & 63]; out += t[(v >> 6) & 63]; out += '=';
-  }
-  return out;
-}
 
 // The viewer program. Kept here as one string so the report stays a single file.
 const char* kViewerJs = R"JS(

@@ -6,22 +6,11 @@
 #include <limits>
 #include <sstream>
 
+#include "stages/eval/html_text.h"
 #include "stages/eval/report.h"
 
 namespace dage {
 namespace {
-
-std::string Esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else if (c == '\'') o += "&#39;";
-    else o += c;
-  }
-  return o;
-}
 
 std::string Hex(const cv::Vec3b& c) {
   char b[8];
@@ -63,17 +52,17 @@ std::string Axes(const Frame& f, const PlotSpec& spec, std::vector<double> xt, s
   o << "<line x1='" << f.left << "' y1='" << f.bottom << "' x2='" << f.right << "' y2='" << f.bottom << "' stroke='#444'/>";
   o << "<line x1='" << f.left << "' y1='" << f.bottom << "' x2='" << f.left << "' y2='" << f.top << "' stroke='#444'/>";
   o << "<text class='axis-label' x='" << (f.left + f.right) / 2 << "' y='" << spec.height - 6 << "' font-size='11' text-anchor='middle'>"
-    << Esc(spec.x_label) << "</text>";
+    << HtmlEscape(spec.x_label) << "</text>";
   o << "<text class='axis-label' transform='translate(12," << (f.top + f.bottom) / 2 << ") rotate(-90)' font-size='11' text-anchor='middle'>"
-    << Esc(spec.y_label) << "</text>";
-  o << "<text class='title' x='" << f.left << "' y='14' font-size='12' font-weight='bold'>" << Esc(spec.title) << "</text>";
+    << HtmlEscape(spec.y_label) << "</text>";
+  o << "<text class='title' x='" << f.left << "' y='14' font-size='12' font-weight='bold'>" << HtmlEscape(spec.title) << "</text>";
   return o.str();
 }
 
 std::string Open(const PlotSpec& spec, const char* kind) {
   std::ostringstream o;
   o << "<svg class='plot' data-kind='" << kind << "' xmlns='http://www.w3.org/2000/svg' width='" << spec.width << "' height='" << spec.height
-    << "' role='img' aria-label='" << Esc(spec.title) << "'>";
+    << "' role='img' aria-label='" << HtmlEscape(spec.title) << "'>";
   return o.str();
 }
 
@@ -163,7 +152,7 @@ std::string LinePlot(const PlotSpec& spec, const std::vector<PlotSeries>& series
     const double lx = f.right - 150;
     o << "<line x1='" << lx << "' y1='" << ly - 4 << "' x2='" << lx + 18 << "' y2='" << ly - 4 << "' stroke='" << s.colour << "' stroke-width='2'"
       << (s.dash.empty() ? "" : " stroke-dasharray='" + s.dash + "'") << "/>";
-    o << "<text class='legend' x='" << lx + 22 << "' y='" << ly << "' font-size='10'>" << Esc(s.label) << "</text>";
+    o << "<text class='legend' x='" << lx + 22 << "' y='" << ly << "' font-size='10'>" << HtmlEscape(s.label) << "</text>";
     ly += 14;
   }
   o << "</svg>";
@@ -210,7 +199,7 @@ std::string ColourBar(double lo, double hi, const std::string& label, double wid
     o << "<line x1='" << x << "' y1='16' x2='" << x << "' y2='20' stroke='#444'/><text class='tick' x='" << x << "' y='30' font-size='10' text-anchor='middle'>"
       << FormatNumber(t) << "</text>";
   }
-  o << "<text class='axis-label' x='" << width / 2 << "' y='43' font-size='10' text-anchor='middle'>" << Esc(label) << "</text></svg>";
+  o << "<text class='axis-label' x='" << width / 2 << "' y='43' font-size='10' text-anchor='middle'>" << HtmlEscape(label) << "</text></svg>";
   return o.str();
 }
 

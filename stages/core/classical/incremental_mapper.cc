@@ -302,22 +302,31 @@ bool RegisterFromPair(SfmReconstruction& r, int i, const std::vector<VerifiedPai
   return false;
 }
 
+// Cameras, one unregistered image per feature set and its keypoints, and the tracks of the
+// verified pairs: where both the incremental mapper and the known-pose triangulation start.
+SfmReconstruction StartReconstruction(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
+                                      const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image) {
+  SfmReconstruction r;
+  r.cameras = cameras;
+  r.images.resize(feats.size());
+  r.keypoints.resize(feats.size());
+  for (size_t i = 0; i < feats.size(); ++i) {
+    r.images[i].camera = camera_of_image[i];
+    r.keypoints[i] = feats[i].keypoints;
+  }
+  BuildTracks(r, pairs);
+  spdlog::info("mapper: {} tracks from {} verified pairs", r.tracks.size(), pairs.size());
+  if (pairs.empty()) Fail("", "no image pair could be matched (textureless, blurred or unrelated images?)", "give overlapping, textured photos");
+  return r;
+}
+
 }  // namespace
 
 IncrementalMapper::IncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
                                      const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
                                      const MapperOptions& opt, const std::vector<std::string>& names)
-    : pairs_(pairs), opt_(opt), names_(names), n_(int(feats.size())), failures_(feats.size(), 0), retries_left_(2 * int(feats.size())) {
-  r_.cameras = cameras;
-  r_.images.resize(n_);
-  r_.keypoints.resize(n_);
-  for (int i = 0; i < n_; ++i) {
-    r_.images[i].camera = camera_of_image[i];
-    r_.keypoints[i] = feats[i].keypoints;
-  }
-  BuildTracks(r_, pairs_);
-  spdlog::info("mapper: {} tracks from {} verified pairs", r_.tracks.size(), pairs_.size());
-  if (pairs_.empty()) Fail("", "no image pair could be matched (textureless, blurred or unrelated images?)", "give overlapping, textured photos");
+    : r_(StartReconstruction(feats, pairs, cameras, camera_of_image)), pairs_(pairs), opt_(opt), names_(names), n_(int(feats.size())),
+      failures_(feats.size(), 0), retries_left_(2 * int(feats.size())) {
   bundle_ = MakeBundleOptions(opt_, opt_.ba_max_iterations);
 }
 
@@ -607,20 +616,13 @@ SfmReconstruction TriangulateWithKnownPoses(const std::vector<ImageFeatures>& fe
                                             const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
                                             const std::vector<Pose>& camera_to_world, const MapperOptions& opt, MapperReport* report) {
   const int n = int(feats.size());
-  SfmReconstruction r;
-  r.cameras = cameras;
-  r.images.resize(n);
-  r.keypoints.resize(n);
+  SfmReconstruction r = StartReconstruction(feats, pairs, cameras, camera_of_image);
   for (int i = 0; i < n; ++i) {
-    r.images[i].camera = camera_of_image[i];
-    r.keypoints[i] = feats[i].keypoints;
     const Pose w2c = camera_to_world[i].Inverse();
     r.images[i].q = Eigen::Quaterniond(w2c.R);
     r.images[i].t = w2c.t;
     r.images[i].registered = true;
   }
-  BuildTracks(r, pairs);
-  if (pairs.empty()) Fail("", "no image pair could be matched (textureless, blurred or unrelated images?)", "give overlapping, textured photos");
   BundleOptions b = MakeBundleOptions(opt, opt.ba_max_iterations);
   b.fix_poses = true;
   b.refine_focal = false;
