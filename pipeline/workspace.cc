@@ -103,13 +103,6 @@ void Workspace::MarkFailed(const std::string& stage, const std::string& message)
   Save();
 }
 
-void Workspace::Invalidate(const std::string& stage) {
-  if (manifest_["stages"].contains(stage)) {
-    manifest_["stages"].erase(stage);
-    Save();
-  }
-}
-
 std::string Workspace::OutputDigest(const std::string& stage) const {
   const auto& st = manifest_.at("stages");
   if (!st.contains(stage)) return "";

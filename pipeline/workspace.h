@@ -30,7 +30,6 @@ class Workspace {
   // A disabled stage: it has no key and no outputs.
   void MarkSkipped(const std::string& stage, const std::string& why);
   void MarkFailed(const std::string& stage, const std::string& message);
-  void Invalidate(const std::string& stage);
   // Digest of a stage's recorded output checksums ("" when the stage has not run).
   std::string OutputDigest(const std::string& stage) const;
   std::string Status(const std::string& stage) const;
