@@ -1,6 +1,5 @@
 // LoadColmapModel: a COLMAP sparse model as reference poses.
 #include <algorithm>
-#include <cmath>
 #include <filesystem>
 
 #include "datasets/loaders.h"
@@ -33,15 +32,8 @@ GroundTruth LoadColmapModel(const std::string& dir, const SelectOptions& sel) {
     gt.intrinsics.push_back(in);
     gt.poses.push_back(Pose::FromWorldToCamera(q.normalized().toRotationMatrix(), Eigen::Vector3d(im->tvec[0], im->tvec[1], im->tvec[2])));
   }
-  for (const auto& [id, c] : m.cameras) {
-    const ColmapPinhole k = ColmapPinholeOf(c);
-    const size_t first = (c.model == "SIMPLE_RADIAL" || c.model == "RADIAL") ? 3 : c.model == "OPENCV" ? 4 : c.params.size();
-    for (size_t p = first; p < c.params.size(); ++p)
-      if (std::abs(c.params[p]) > 1e-9) {
-        gt.distorted_cameras.push_back("camera " + std::to_string(id) + " (" + c.model + ", fx " + std::to_string(k.fx) + ")");
-        break;
-      }
-  }
+  for (const auto& [id, c] : m.cameras)
+    if (ColmapDistortionOf(c).Any(1e-9)) gt.distorted_cameras.push_back("camera " + std::to_string(id) + " (" + c.model + ", fx " + std::to_string(ColmapPinholeOf(c).fx) + ")");
   gt.metric = false;
   return Select(gt, sel);
 }

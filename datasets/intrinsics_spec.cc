@@ -82,6 +82,19 @@ std::optional<Intrinsics> KnownIntrinsics::For(const std::string& frame_name, in
   return std::nullopt;
 }
 
+KnownIntrinsics KnownIntrinsicsOf(const GroundTruth& gt, const std::string& spec) {
+  if (gt.intrinsics.size() != gt.names.size() || gt.names.empty()) Fail(spec, "has no per-image intrinsics", kFix);
+  if (!gt.distorted_cameras.empty())
+    Fail(spec, "has lens distortion (" + gt.distorted_cameras[0] + ") that the classical core does not model",
+         "undistort first (colmap image_undistorter) and give the undistorted model and images");
+  KnownIntrinsics k;
+  for (size_t i = 0; i < gt.size(); ++i) {
+    CheckFocal(gt.intrinsics[i], spec + " (" + gt.names[i] + ")");
+    AddName(&k, gt.names[i], gt.intrinsics[i]);
+  }
+  return k;
+}
+
 KnownIntrinsics ParseKnownIntrinsics(const std::string& spec) {
   KnownIntrinsics k;
   Intrinsics in;
@@ -94,16 +107,7 @@ KnownIntrinsics ParseKnownIntrinsics(const std::string& spec) {
   if (fs::is_directory(spec, ec)) {
     SelectOptions sel;
     sel.with_depth = false;  // only the intrinsics are wanted (the check and the run both parse the spec)
-    GroundTruth gt = LoadGroundTruth(spec, sel);
-    if (gt.intrinsics.size() != gt.names.size() || gt.names.empty()) Fail(spec, "has no per-image intrinsics", kFix);
-    if (!gt.distorted_cameras.empty())
-      Fail(spec, "has lens distortion (" + gt.distorted_cameras[0] + ") that the classical core does not model",
-           "undistort first (colmap image_undistorter) and give the undistorted model and images");
-    for (size_t i = 0; i < gt.size(); ++i) {
-      CheckFocal(gt.intrinsics[i], spec + " (" + gt.names[i] + ")");
-      AddName(&k, gt.names[i], gt.intrinsics[i]);
-    }
-    return k;
+    return KnownIntrinsicsOf(LoadGroundTruth(spec, sel), spec);
   }
   std::ifstream f(spec);
   if (!f) Fail(spec, "cannot open intrinsics file", kFix);

@@ -10,6 +10,7 @@
 #include <optional>
 #include <string>
 
+#include "datasets/ground_truth.h"
 #include "scene/camera.h"
 
 namespace dage {
@@ -29,6 +30,9 @@ struct KnownIntrinsics {
 
 // Throws dage::Error naming the value or file and the fix.
 KnownIntrinsics ParseKnownIntrinsics(const std::string& spec);
+// The per-image intrinsics of a dataset already loaded (spec names it in errors); refuses
+// cameras with lens distortion.
+KnownIntrinsics KnownIntrinsicsOf(const GroundTruth& gt, const std::string& spec);
 // The single-camera forms only (fails on a rig file or folder).
 Intrinsics ParseIntrinsicsSpec(const std::string& spec);
 

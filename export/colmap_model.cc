@@ -341,6 +341,14 @@ ColmapPinhole ColmapPinholeOf(const ColmapCamera& c) {
   return {c.params[0], c.params[1], c.params[2], c.params[3]};
 }
 
+ColmapDistortion ColmapDistortionOf(const ColmapCamera& c) {
+  ColmapDistortion d;
+  if (c.model == "SIMPLE_RADIAL") d.k1 = c.params[3];
+  if (c.model == "RADIAL") { d.k1 = c.params[3]; d.k2 = c.params[4]; }
+  if (c.model == "OPENCV") { d.k1 = c.params[4]; d.k2 = c.params[5]; d.p1 = c.params[6]; d.p2 = c.params[7]; }
+  return d;
+}
+
 ColmapModel ReadColmapModel(const std::string& dir) {
   if (fs::exists(dir + "/cameras.bin")) return ReadColmapBinary(dir);
   if (fs::exists(dir + "/cameras.txt")) return ReadColmapText(dir);
@@ -358,17 +366,9 @@ double ColmapMeanReprojectionError(const ColmapModel& m) {
       const Eigen::Vector3d x = q * Eigen::Vector3d(p.xyz[0], p.xyz[1], p.xyz[2]) + Eigen::Vector3d(im.tvec[0], im.tvec[1], im.tvec[2]);
       const auto [fx, fy, cx, cy] = ColmapPinholeOf(cam);
       double u = x.x() / x.z(), v = x.y() / x.z();
-      double k1 = 0, k2 = 0;
-      if (cam.model == "SIMPLE_RADIAL") k1 = cam.params[3];
-      if (cam.model == "RADIAL") { k1 = cam.params[3]; k2 = cam.params[4]; }
-      if (cam.model == "OPENCV") { k1 = cam.params[4]; k2 = cam.params[5]; }
-      const double r2 = u * u + v * v, rad = k1 * r2 + k2 * r2 * r2;
-      double du = u * rad, dv = v * rad;
-      if (cam.model == "OPENCV") {
-        const double p1 = cam.params[6], p2 = cam.params[7];
-        du += 2 * p1 * u * v + p2 * (r2 + 2 * u * u);
-        dv += p1 * (r2 + 2 * v * v) + 2 * p2 * u * v;
-      }
+      const ColmapDistortion k = ColmapDistortionOf(cam);
+      const double r2 = u * u + v * v, rad = k.k1 * r2 + k.k2 * r2 * r2;
+      const double du = u * rad + 2 * k.p1 * u * v + k.p2 * (r2 + 2 * u * u), dv = v * rad + k.p1 * (r2 + 2 * v * v) + 2 * k.p2 * u * v;
       const auto& o = im.points2d[t.point2d_idx];
       sum += std::hypot(fx * (u + du) + cx - o.x, fy * (v + dv) + cy - o.y);
       ++n;

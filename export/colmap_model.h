@@ -2,6 +2,7 @@
 // binary readers/writers. World-to-camera quaternion (qw qx qy qz) and translation; pixel
 // convention of COLMAP (centre of the top-left pixel at (0.5, 0.5)).
 #pragma once
+#include <cmath>
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
@@ -72,6 +73,13 @@ struct ColmapPinhole {
   double fx = 0, fy = 0, cx = 0, cy = 0;
 };
 ColmapPinhole ColmapPinholeOf(const ColmapCamera& c);
+// The distortion coefficients of a camera (zero for the pinhole models and absent terms).
+struct ColmapDistortion {
+  double k1 = 0, k2 = 0, p1 = 0, p2 = 0;
+  // Any coefficient above eps in magnitude.
+  bool Any(double eps) const { return std::abs(k1) > eps || std::abs(k2) > eps || std::abs(p1) > eps || std::abs(p2) > eps; }
+};
+ColmapDistortion ColmapDistortionOf(const ColmapCamera& c);
 
 // Mean reprojection error (pixels) of the model's observations, for checks.
 double ColmapMeanReprojectionError(const ColmapModel& m);

@@ -51,20 +51,23 @@ void WriteVertices(std::string& s, bool ascii, const std::vector<Eigen::Vector3f
   if (ascii) s += a.str();
 }
 
-}  // namespace
-
-void WritePly(const std::string& path, const PointCloud& cl, bool ascii) {
-  const bool n = cl.HasNormals(), c = cl.HasColors(), f = cl.confidence.size() == cl.size() && !cl.confidence.empty();
-  std::string s = Header(ascii, cl.size(), n, c, f, 0);
-  WriteVertices(s, ascii, cl.points, n ? &cl.normals : nullptr, c ? &cl.colors : nullptr, f ? &cl.confidence : nullptr);
+// A cloud with its normals and colours when present, and the float scalar `values` when
+// with_scalar.
+void WriteCloud(const std::string& path, const PointCloud& cl, bool ascii, bool with_scalar, const std::string& scalar, const std::vector<float>& values) {
+  const bool n = cl.HasNormals(), c = cl.HasColors(), f = with_scalar;
+  std::string s = Header(ascii, cl.size(), n, c, f, 0, scalar.c_str());
+  WriteVertices(s, ascii, cl.points, n ? &cl.normals : nullptr, c ? &cl.colors : nullptr, f ? &values : nullptr);
   WriteFileAtomically(path, s);
 }
 
+}  // namespace
+
+void WritePly(const std::string& path, const PointCloud& cl, bool ascii) {
+  WriteCloud(path, cl, ascii, !cl.confidence.empty() && cl.confidence.size() == cl.size(), "confidence", cl.confidence);
+}
+
 void WritePlyWithScalar(const std::string& path, const PointCloud& cl, const std::string& name, const std::vector<float>& values) {
-  const bool n = cl.HasNormals(), c = cl.HasColors(), f = values.size() == cl.size();
-  std::string s = Header(false, cl.size(), n, c, f, 0, name.c_str());
-  WriteVertices(s, false, cl.points, n ? &cl.normals : nullptr, c ? &cl.colors : nullptr, f ? &values : nullptr);
-  WriteFileAtomically(path, s);
+  WriteCloud(path, cl, false, values.size() == cl.size(), name, values);
 }
 
 void WritePly(const std::string& path, const TriangleMesh& m, bool ascii) {

@@ -10,6 +10,7 @@
 #include <regex>
 #include <sstream>
 
+#include "base/atomic_file.h"
 #include "datasets/loaders.h"
 #include "export/ply_io.h"
 #include "stages/eval/eval.h"
@@ -25,31 +26,20 @@ std::string ArtefactDir() {
   return fs::canonical(d).string();
 }
 
-std::string Chromium() {
-  for (const char* c : {"/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome"})
-    if (fs::exists(c)) return c;
-  return "";
-}
-
-std::string ReadAll(const std::string& p) {
-  std::ifstream f(p);
-  return std::string((std::istreambuf_iterator<char>(f)), {});
-}
-
 // Loads the page headless (software WebGL), returns the DOM after its scripts ran, and writes a
 // full-page screenshot.
 std::string RenderInChromium(const std::string& html, const std::string& screenshot) {
-  const std::string chrome = Chromium();
+  const std::string chrome = test::ChromiumBinary();
   if (chrome.empty()) ADD_FAILURE() << "chromium is not installed: setup.sh installs it (Debian package chromium)";
   const std::string flags = " --headless=new --no-sandbox --disable-dev-shm-usage --use-angle=swiftshader --enable-unsafe-swiftshader "
                             "--hide-scrollbars --virtual-time-budget=15000 --user-data-dir=" + fs::path(screenshot).parent_path().string() + "/chrome-profile";
   const std::string dom = screenshot + ".dom.html";
   const std::string url = "file://" + fs::absolute(html).string();
   const std::string cmd1 = "timeout 120 " + chrome + flags + " --dump-dom '" + url + "' > '" + dom + "' 2> '" + dom + ".log'";
-  EXPECT_EQ(std::system(cmd1.c_str()), 0) << ReadAll(dom + ".log");
+  EXPECT_EQ(std::system(cmd1.c_str()), 0) << ReadFile(dom + ".log");
   const std::string cmd2 = "timeout 120 " + chrome + flags + " --window-size=1280,3200 --screenshot='" + screenshot + "' '" + url + "' > /dev/null 2>&1";
   EXPECT_EQ(std::system(cmd2.c_str()), 0);
-  return ReadAll(dom);
+  return ReadFile(dom);
 }
 
 int Attribute(const std::string& dom, const std::string& name) {
@@ -59,7 +49,7 @@ int Attribute(const std::string& dom, const std::string& name) {
 }
 
 void CheckReport(const std::string& html, const std::string& tag, int min_plots) {
-  if (Chromium().empty()) GTEST_FAIL() << "chromium is not installed: run setup.sh (it installs the Debian package chromium)";
+  if (test::ChromiumBinary().empty()) GTEST_FAIL() << "chromium is not installed: run setup.sh (it installs the Debian package chromium)";
   const std::string shot = ArtefactDir() + "/report-" + tag + ".png";
   const std::string dom = RenderInChromium(html, shot);
   ASSERT_FALSE(dom.empty());
@@ -101,7 +91,7 @@ TEST(ReportBrowser, WorkspaceReportWithScanDrawsEverything) {
   const auto summary = EvaluateAll(sc.images, pred, &fused, gt, opt, out.path());
   ASSERT_TRUE(summary.contains("scan"));
   CheckReport(out / "report.html", "workspace", 6);
-  const std::string html = ReadAll(out / "report.html");
+  const std::string html = ReadFile(out / "report.html");
   EXPECT_EQ(html.find("http://"), html.find("http://www.w3.org/2000/svg"));  // no external resource but the SVG namespace
   EXPECT_EQ(html.find("https://"), std::string::npos);
 }

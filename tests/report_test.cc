@@ -39,12 +39,6 @@ const std::string& Workspace() {
   }
   return ws;
 }
-
-std::string Chromium() {
-  for (const char* c : {"chromium", "chromium-browser", "google-chrome"})
-    if (std::system((std::string("command -v ") + c + " > /dev/null 2>&1").c_str()) == 0) return c;
-  return "";
-}
 }  // namespace
 
 TEST(EvalCommand, AteAgreesWithAnIndependentComputation) {
@@ -82,7 +76,7 @@ TEST(EvalCommand, GroundTruthWithFewerFramesIsRefused) {
 }
 
 TEST(EvalReport, RendersInHeadlessChromium) {
-  const std::string browser = Chromium();
+  const std::string browser = test::ChromiumBinary();
   if (browser.empty()) {
     std::fprintf(stderr, "\n*** SKIPPED: no chromium installed (run ./setup.sh) ***\n\n");
     GTEST_SKIP() << "chromium absent";

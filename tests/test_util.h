@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <random>
 #include <string>
@@ -55,6 +56,14 @@ inline std::vector<Frame> FramesOf(const SyntheticScene& sc) { return FramesFrom
 
 // Runs the dage binary with arguments; returns the exit code; output captured into *out.
 int RunDage(const std::string& args, std::string* out = nullptr);
+
+// The headless browser the report tests use ("" when none is installed; setup.sh installs
+// Debian's chromium).
+inline std::string ChromiumBinary() {
+  for (const char* c : {"chromium", "chromium-browser", "google-chrome"})
+    if (std::system((std::string("command -v ") + c + " > /dev/null 2>&1").c_str()) == 0) return c;
+  return "";
+}
 
 // A PNG whose header claims w x h pixels but holds no image data (tests refusing before allocating).
 void WritePngHeaderOnly(const std::string& path, uint32_t w, uint32_t h);

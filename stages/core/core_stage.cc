@@ -12,11 +12,8 @@
 namespace dage {
 namespace {
 
-// Camera-to-world pose of every frame from a model or dataset folder, matched by name.
-std::vector<Pose> KnownPosesOf(const std::vector<Frame>& frames, const std::string& spec) {
-  SelectOptions sel;
-  sel.with_depth = false;
-  const GroundTruth gt = LoadGroundTruth(spec, sel);
+// Camera-to-world pose of every frame from a model or dataset folder (spec), matched by name.
+std::vector<Pose> KnownPosesOf(const std::vector<Frame>& frames, const GroundTruth& gt, const std::string& spec) {
   std::vector<Pose> out;
   for (const auto& f : frames) {
     const int k = gt.Find(f.name);
@@ -52,10 +49,16 @@ class CoreStage : public Stage {
     nlohmann::json rep;
     if (o_.type == "classical") {
       std::optional<KnownIntrinsics> known;
-      if (!o_.intrinsics.empty()) known = ParseKnownIntrinsics(o_.intrinsics);
-      else if (!o_.poses.empty()) known = ParseKnownIntrinsics(o_.poses);
       std::vector<Pose> poses;
-      if (!o_.poses.empty()) poses = KnownPosesOf(frames, o_.poses);
+      if (!o_.intrinsics.empty()) known = ParseKnownIntrinsics(o_.intrinsics);
+      if (!o_.poses.empty()) {
+        // One read of the model for its poses and, unless given, its intrinsics.
+        SelectOptions sel;
+        sel.with_depth = false;
+        const GroundTruth model = LoadGroundTruth(o_.poses, sel);
+        poses = KnownPosesOf(frames, model, o_.poses);
+        if (!known) known = KnownIntrinsicsOf(model, o_.poses);
+      }
       ClassicalReport cr;
       pred = RunClassicalCore(frames, o_.classical, known ? &*known : nullptr, &cr, poses.empty() ? nullptr : &poses);
       rep = {{"core", "classical"}, {"registered", cr.registered}, {"unregistered", cr.unregistered}, {"focal_initial", cr.focal_initial},

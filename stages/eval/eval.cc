@@ -89,6 +89,22 @@ PointCloud Subsample(const PointCloud& c, size_t max_points) {
   return o;
 }
 
+// Where the alignment to the scan starts: a given transform, else the Umeyama alignment of the
+// camera centres to ground-truth cameras in the scan's frame (cameras, when there are any), else
+// nothing. *method names it for the summary.
+Sim3 ScanStart(const EvalOptions& opt, const Sim3* cameras, std::string* method) {
+  if (!opt.gt_transform.empty()) {
+    *method = "given transform (" + opt.gt_transform + ")";
+    return ReadTransformFile(opt.gt_transform);
+  }
+  if (cameras) {
+    *method = std::string("camera centres (Umeyama ") + (opt.metric ? "SE(3)" : "Sim(3)") + " to the ground-truth cameras, in the scan's frame)";
+    return *cameras;
+  }
+  *method = "none (the reconstruction is taken to be in the scan's frame)";
+  return Sim3();
+}
+
 void AddScanToReport(const ScanEvalResult& se, ReportData& rd) {
   for (const auto& t : se.tnt) rd.pr_curves.push_back({t.tau, t.curve_distance, t.curve_precision, t.curve_recall});
   rd.recon_to_scan = se.recon_distance;
@@ -103,12 +119,8 @@ void AddScanToReport(const ScanEvalResult& se, ReportData& rd) {
 nlohmann::json EvaluateCloudFile(const std::string& cloud_path, const EvalOptions& opt, const std::string& out_dir) {
   if (opt.gt_scan.empty()) Fail("--gt-scan", "dage eval --cloud needs a scan to compare with", "pass --gt-scan SCAN.ply");
   const PointCloud cloud = LoadScanPoints(cloud_path, opt.scan_mesh_samples);
-  Sim3 init;
-  std::string method = "none (the cloud is taken to be in the scan's frame)";
-  if (!opt.gt_transform.empty()) {
-    init = ReadTransformFile(opt.gt_transform);
-    method = "given transform (" + opt.gt_transform + ")";
-  }
+  std::string method;
+  const Sim3 init = ScanStart(opt, nullptr, &method);
   ScanEvalResult se = EvaluateAgainstScan(cloud, init, method, opt, out_dir);
   nlohmann::json summary;
   summary["gt"] = nullptr;
@@ -265,11 +277,7 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
       rd.accuracy_distances = cm.accuracy_distances;
       rd.accuracy_threshold = thr;
       PointCloud err = aligned;
-      err.colors.resize(err.size());
-      for (size_t i = 0; i < err.size(); ++i) {
-        const cv::Vec3b c = FalseColour(cm.accuracy_distances[i] / (4 * thr));
-        err.colors[i] = {c[0], c[1], c[2]};
-      }
+      ColourByDistance(err, cm.accuracy_distances, 4 * thr);
       WritePly(out_dir + "/error_cloud.ply", err);
       rd.view_cloud = err;
       rd.view_colour_max = 4 * thr;
@@ -278,17 +286,10 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
   }
   lap("clouds");
   if (!opt.gt_scan.empty() && fused && fused->size() > 0) {
-    Sim3 init;
-    std::string method = "none (the reconstruction is taken to be in the scan's frame)";
-    if (!opt.gt_transform.empty()) {
-      init = ReadTransformFile(opt.gt_transform);
-      method = "given transform (" + opt.gt_transform + ")";
-    } else if (est.size() >= 3) {
-      init = tm.alignment;
-      method = std::string("camera centres (Umeyama ") + (opt.metric ? "SE(3)" : "Sim(3)") + " to the ground-truth cameras, in the scan's frame)";
-    } else {
+    std::string method;
+    const Sim3 init = ScanStart(opt, est.size() >= 3 ? &tm.alignment : nullptr, &method);
+    if (opt.gt_transform.empty() && est.size() < 3)
       spdlog::warn("eval: no --gt cameras and no --gt-transform: the fused cloud is taken to be near the scan's frame for ICP");
-    }
     ScanEvalResult se = EvaluateAgainstScan(*fused, init, method, opt, out_dir);
     summary["scan"] = se.summary;
     AddScanToReport(se, rd);

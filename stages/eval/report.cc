@@ -194,6 +194,14 @@ cv::Vec3b FalseColour(double v) {
   return cv::Vec3b(uchar(255 * r), uchar(255 * g), uchar(255 * b));
 }
 
+void ColourByDistance(PointCloud& cloud, const std::vector<float>& distance, double max) {
+  cloud.colors.resize(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const cv::Vec3b c = FalseColour(distance[i] / max);
+    cloud.colors[i] = {c[0], c[1], c[2]};
+  }
+}
+
 std::string RenderHtmlReport(const ReportData& d) {
   std::ostringstream o;
   o << "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>dage evaluation</title>" << ErrorHookScript() << "<style>"

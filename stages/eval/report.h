@@ -45,5 +45,7 @@ struct ReportData {
 std::string RenderHtmlReport(const ReportData& d);
 // Turbo-like false colour of v in [0, 1] (RGB).
 cv::Vec3b FalseColour(double v);
+// Sets each point's colour to FalseColour(distance / max): the report's and the error clouds' map.
+void ColourByDistance(PointCloud& cloud, const std::vector<float>& distance, double max);
 
 }  // namespace dage

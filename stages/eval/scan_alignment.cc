@@ -38,9 +38,8 @@ PointCloud UniformThin(const PointCloud& c, size_t max_points) {
 
 // ICP with scale on fixed clouds, stopping as Open3D does (the toolbox's ICPConvergenceCriteria
 // 1e-6): when neither the inlier share nor the inlier RMSE changes by more than that, relatively.
-Sim3 IcpWithScale(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Vector3f>& dst, double max_corr, int iterations,
-                  bool with_scale) {
-  const NearestNeighbours nn(dst);
+Sim3 IcpWithScale(const std::vector<Eigen::Vector3f>& src, const std::vector<Eigen::Vector3f>& dst, const NearestNeighbours& nn, double max_corr,
+                  int iterations, bool with_scale) {
   Sim3 T;
   std::vector<int> corr(src.size());
   std::vector<float> dist(src.size());
@@ -78,7 +77,8 @@ Sim3 RefineAlignmentToScan(const PointCloud& recon, const PointCloud& scan, cons
   // so that shrinking the reconstruction onto part of the scan does not count as better.
   PointCloud scan_thin = crop ? Crop(scan, *crop) : scan;
   scan_thin = UniformThin(scan_thin, opt.max_points);
-  auto share_within = [&](const Sim3& X) {
+  const NearestNeighbours scan_thin_nn(scan_thin.points);
+  auto fscore_at_2tau = [&](const Sim3& X) {
     PointCloud s = Transformed(recon, X);
     if (crop) s = Crop(s, *crop);
     s = UniformThin(s, opt.max_points);
@@ -88,10 +88,10 @@ Sim3 RefineAlignmentToScan(const PointCloud& recon, const PointCloud& scan, cons
       for (float x : d) n += x <= 2 * opt.tau;
       return double(n) / d.size();
     };
-    const double p = share(NearestDistances(s.points, scan_thin.points)), r = share(NearestDistances(scan_thin.points, s.points));
+    const double p = share(NearestDistances(s.points, scan_thin_nn)), r = share(NearestDistances(scan_thin.points, s.points));
     return p + r > 0 ? 2 * p * r / (p + r) : 0.0;
   };
-  const double initial_share = share_within(init);
+  const double initial_fscore = fscore_at_2tau(init);
   Sim3 T = init;
   struct Level { double voxel, corr; };
   const Level levels[] = {{opt.tau, 80 * opt.tau}, {opt.tau / 2, 20 * opt.tau}, {0, 2 * opt.tau}};
@@ -106,9 +106,10 @@ Sim3 RefineAlignmentToScan(const PointCloud& recon, const PointCloud& scan, cons
     rep.recon_points = s.size();
     rep.scan_points = t.size();
     if (s.size() >= 3 && t.size() >= 3) {
-      const Sim3 step = IcpWithScale(s.points, t.points, L.corr, opt.iterations, opt.with_scale);
+      const NearestNeighbours t_nn(t.points);
+      const Sim3 step = IcpWithScale(s.points, t.points, t_nn, L.corr, opt.iterations, opt.with_scale);
       T = Compose(step, T);
-      const std::vector<float> d = NearestDistances(Transformed(s, step).points, t.points);
+      const std::vector<float> d = NearestDistances(Transformed(s, step).points, t_nn);
       size_t n = 0;
       double sq = 0;
       for (float x : d)
@@ -120,10 +121,10 @@ Sim3 RefineAlignmentToScan(const PointCloud& recon, const PointCloud& scan, cons
                   rep.scan_points, rep.inlier_share, rep.inlier_rmse);
     if (stages) stages->push_back(rep);
   }
-  const double refined_share = share_within(T);
-  const bool keep = refined_share >= initial_share;
-  spdlog::debug("scan alignment: F-score at 2 tau {:.4f} initially, {:.4f} refined: {}", initial_share, refined_share, keep ? "refinement kept" : "initial kept");
-  if (outcome) *outcome = {keep, initial_share, refined_share};
+  const double refined_fscore = fscore_at_2tau(T);
+  const bool keep = refined_fscore >= initial_fscore;
+  spdlog::debug("scan alignment: F-score at 2 tau {:.4f} initially, {:.4f} refined: {}", initial_fscore, refined_fscore, keep ? "refinement kept" : "initial kept");
+  if (outcome) *outcome = {keep, initial_fscore, refined_fscore};
   return keep ? T : init;
 }
 

@@ -32,7 +32,7 @@ struct ScanAlignmentOptions {
 // returned, with both scores.
 struct ScanAlignmentOutcome {
   bool refinement_kept = true;
-  double initial_inlier_share = 0, refined_inlier_share = 0;  // F-score at 2 tau, on the thinned clouds
+  double initial_fscore = 0, refined_fscore = 0;  // F-score at 2 tau, on the thinned clouds
 };
 Sim3 RefineAlignmentToScan(const PointCloud& recon, const PointCloud& scan, const Sim3& init, const CropVolume* crop,
                            const ScanAlignmentOptions& opt, std::vector<IcpStageReport>* stages, ScanAlignmentOutcome* outcome = nullptr);

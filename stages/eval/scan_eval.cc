@@ -25,14 +25,11 @@ nlohmann::json SimJson(const Sim3& T) {
   return m;
 }
 
+// The points of c alone, coloured by distance.
 PointCloud ColouredByDistance(const PointCloud& c, const std::vector<float>& d, double max) {
   PointCloud o;
   o.points = c.points;
-  o.colors.resize(c.size());
-  for (size_t i = 0; i < c.size(); ++i) {
-    const cv::Vec3b col = FalseColour(d[i] / max);
-    o.colors[i] = {col[0], col[1], col[2]};
-  }
+  ColourByDistance(o, d, max);
   return o;
 }
 
@@ -102,9 +99,9 @@ ScanEvalResult EvaluateAgainstScan(const PointCloud& recon_in, const Sim3& init,
     ScanAlignmentOptions ao;
     ao.tau = taus[0];
     r.recon_to_scan = RefineAlignmentToScan(recon_in, scan, init, have_crop ? &crop : nullptr, ao, &stages, &outcome);
-    if (!outcome.refinement_kept && outcome.initial_inlier_share - outcome.refined_inlier_share > 0.01)
+    if (!outcome.refinement_kept && outcome.initial_fscore - outcome.refined_fscore > 0.01)
       spdlog::warn("eval: ICP to the scan lowered the F-score at 2 tau ({:.3f} -> {:.3f}); the initial alignment is kept (a --crop around the "
-                   "scanned object helps)", outcome.initial_inlier_share, outcome.refined_inlier_share);
+                   "scanned object helps)", outcome.initial_fscore, outcome.refined_fscore);
   }
   lap("alignment");
   const PointCloud recon = Transformed(recon_in, r.recon_to_scan);
@@ -120,8 +117,8 @@ ScanEvalResult EvaluateAgainstScan(const PointCloud& recon_in, const Sim3& init,
   if (opt.scan_icp) {
     al["refinement"] = "Tanks and Temples: ICP point-to-point with scale, 20 iterations per stage";
     al["refinement_kept"] = outcome.refinement_kept;
-    al["fscore_2tau_initial"] = outcome.initial_inlier_share;
-    al["fscore_2tau_refined"] = outcome.refined_inlier_share;
+    al["fscore_2tau_initial"] = outcome.initial_fscore;
+    al["fscore_2tau_refined"] = outcome.refined_fscore;
     for (const auto& st : stages)
       al["icp_stages"].push_back({{"voxel", st.voxel}, {"max_correspondence", st.max_correspondence}, {"recon_points", st.recon_points},
                                   {"scan_points", st.scan_points}, {"inlier_share", st.inlier_share}, {"inlier_rmse", st.inlier_rmse}});

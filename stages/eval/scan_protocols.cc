@@ -18,13 +18,15 @@ double Harmonic(double a, double b) { return a + b > 0 ? 2 * a * b / (a + b) : 0
 
 }  // namespace
 
-std::vector<float> NearestDistances(const std::vector<Eigen::Vector3f>& from, const std::vector<Eigen::Vector3f>& to) {
+std::vector<float> NearestDistances(const std::vector<Eigen::Vector3f>& from, const NearestNeighbours& to) {
   std::vector<float> d(from.size(), std::numeric_limits<float>::infinity());
-  if (to.empty()) return d;
-  const NearestNeighbours nn(to);
 #pragma omp parallel for schedule(static)
-  for (long i = 0; i < long(from.size()); ++i) nn.Nearest(from[i], &d[i]);
+  for (long i = 0; i < long(from.size()); ++i) to.Nearest(from[i], &d[i]);  // an empty index leaves d at infinity
   return d;
+}
+
+std::vector<float> NearestDistances(const std::vector<Eigen::Vector3f>& from, const std::vector<Eigen::Vector3f>& to) {
+  return NearestDistances(from, NearestNeighbours(to));
 }
 
 TanksAndTemplesScore ScoreTanksAndTemples(const PointCloud& recon, const PointCloud& scan, const CropVolume* crop, double tau,

@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <vector>
 
+#include "fusion/cloud_ops.h"
 #include "scene/point_cloud.h"
 #include "stages/eval/dtu_mask.h"
 #include "stages/eval/scan_io.h"
@@ -13,6 +14,8 @@ namespace dage {
 
 // Distance of every point of `from` to its nearest point of `to` (parallel kd-tree queries).
 std::vector<float> NearestDistances(const std::vector<Eigen::Vector3f>& from, const std::vector<Eigen::Vector3f>& to);
+// The same against an index already built over the target.
+std::vector<float> NearestDistances(const std::vector<Eigen::Vector3f>& from, const NearestNeighbours& to);
 
 // Tanks and Temples (Knapitsch et al. 2017, the toolbox's EvaluateHisto): both clouds cropped,
 // voxel-down-sampled at tau / 2; precision = share of reconstruction points closer than tau to

@@ -101,10 +101,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     cams.push_back(c);
   }
   std::vector<Eigen::Matrix3d> K(n);
-  for (int i = 0; i < n; ++i) {
-    const SfmCamera& c = cams[cam_of[i]];
-    K[i] << c.f, 0, c.cx, 0, c.f, c.cy, 0, 0, 1;
-  }
+  for (int i = 0; i < n; ++i) K[i] = cams[cam_of[i]].K();
   const auto t_feat = std::chrono::steady_clock::now();
   const auto pairs_to_match = SelectPairs(feats, opt.matching);
   auto verified = MatchAndVerify(feats, pairs_to_match, K, focal_known, opt.matching);
@@ -139,35 +136,36 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   // checks and does not raise the reprojection error much. Only with known focal lengths: with a
   // self-calibrated focal the model's epipolar lines are looser, and on templeSparseRing the
   // extra pairs moved the cameras 1.4 -> 1.8 mm.
-  const bool exhaustive = opt.matching.mode == "exhaustive" || (opt.matching.mode == "auto" && n <= opt.matching.exhaustive_max_frames);
+  ModelCheck check = CheckModel(rec, mo, names);
   int model_guided_pairs = 0;
-  if (opt.matching.model_guided && focal_known && exhaustive && !known_poses && CheckModel(rec, mo, names).ok) {
+  if (opt.matching.model_guided && focal_known && IsExhaustive(opt.matching, n) && !known_poses && check.ok) {
     std::vector<cv::Size> sizes;
     for (const auto& f : frames) sizes.emplace_back(f.width, f.height);
     std::vector<VerifiedPair> extra = ModelGuidedPairs(feats, sizes, rec, verified, opt.matching);
     if (!extra.empty()) {
+      const int added = int(extra.size());
       std::vector<VerifiedPair> all = verified;
       for (auto& e : extra) all.push_back(std::move(e));
       try {
         MapperReport mrep2;
         SfmReconstruction rec2 = RunIncrementalMapper(feats, all, cams, cam_of, mo, names, &mrep2);
-        const bool better = mrep2.registered >= mrep.registered && CheckModel(rec2, mo, names).ok &&
-                            mrep2.final_rmse_px <= 1.5 * mrep.final_rmse_px + 0.1;
+        const ModelCheck check2 = CheckModel(rec2, mo, names);
+        const bool better = mrep2.registered >= mrep.registered && check2.ok && mrep2.final_rmse_px <= 1.5 * mrep.final_rmse_px + 0.1;
         spdlog::info("classical: model-guided second pass: {} frames, {} points, RMSE {:.3f} px ({} first pass: {} frames, {} points, {:.3f} px)",
                      mrep2.registered, mrep2.points, mrep2.final_rmse_px, better ? "kept over the" : "dropped for the", mrep.registered, mrep.points,
                      mrep.final_rmse_px);
         if (better) {
-          model_guided_pairs = int(all.size() - verified.size());
+          model_guided_pairs = added;
           rec = std::move(rec2);
           mrep = mrep2;
-          verified = std::move(all);
+          check = check2;
         }
       } catch (const Error& e) {
         spdlog::info("classical: model-guided second pass failed ({}); the first model stays", e.what());
       }
     }
   }
-  if (const ModelCheck check = CheckModel(rec, mo, names); !check.ok)
+  if (!check.ok)
     Fail("", "the sparse model fails its checks: " + check.reason,
          "give more overlapping views or --intrinsics (the thresholds are --Mapper.check_*)");
   const auto t1 = std::chrono::steady_clock::now();

@@ -44,8 +44,7 @@ std::vector<std::pair<int, int>> MutualRatioMatches(cv::flann::Index& ia, cv::fl
 std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& feats, const MatchingOptions& opt) {
   const int n = int(feats.size());
   std::set<std::pair<int, int>> pairs;
-  const bool exhaustive = opt.mode == "exhaustive" || (opt.mode == "auto" && n <= opt.exhaustive_max_frames);
-  if (exhaustive) {
+  if (IsExhaustive(opt, n)) {
     for (int i = 0; i < n; ++i)
       for (int j = i + 1; j < n; ++j) pairs.insert({i, j});
     return {pairs.begin(), pairs.end()};
@@ -170,7 +169,7 @@ std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats
     if (feats[i].descriptors.rows >= 2)
       index[i] = std::make_unique<cv::flann::Index>(feats[i].descriptors, cv::flann::KDTreeIndexParams(4), cvflann::FLANN_DIST_L2);
   }
-  const bool exhaustive = opt.mode == "exhaustive" || (opt.mode == "auto" && n <= opt.exhaustive_max_frames);
+  const bool exhaustive = IsExhaustive(opt, n);
   std::vector<VerifiedPair> result(pairs.size());
   std::vector<char> keep(pairs.size(), 0);
 #pragma omp parallel for schedule(dynamic, 1)

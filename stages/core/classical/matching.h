@@ -23,6 +23,9 @@ struct VerifiedPair {
 std::vector<std::pair<int, int>> GuidedMatches(const ImageFeatures& fa, const ImageFeatures& fb, const Eigen::Matrix3d& F, double max_error_px,
                                                double ratio);
 
+// Whether n images are matched exhaustively (every pair) under these options.
+inline bool IsExhaustive(const MatchingOptions& opt, int n) { return opt.mode == "exhaustive" || (opt.mode == "auto" && n <= opt.exhaustive_max_frames); }
+
 // Candidate pairs: all pairs, or a sequential window plus bag-of-words loop candidates.
 std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& feats, const MatchingOptions& opt);
 

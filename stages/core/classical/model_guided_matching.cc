@@ -15,12 +15,6 @@ Eigen::Matrix3d Skew(const Eigen::Vector3d& t) {
   return S;
 }
 
-Eigen::Matrix3d Kof(const SfmCamera& c) {
-  Eigen::Matrix3d K;
-  K << c.f, 0, c.cx, 0, c.f, c.cy, 0, 0, 1;
-  return K;
-}
-
 // Share of image i's model points that image j sees: in front, inside the frame, and with the
 // two viewing rays within max_angle of each other (beyond it SIFT descriptors rarely match).
 double CovisibleShare(const SfmReconstruction& r, int i, int j, const std::vector<std::vector<int>>& points_of, const cv::Size& size_j,
@@ -68,7 +62,7 @@ std::vector<VerifiedPair> ModelGuidedPairs(const std::vector<ImageFeatures>& fea
     const Eigen::Matrix3d Ri = r.images[i].q.toRotationMatrix(), Rj = r.images[j].q.toRotationMatrix();
     const Eigen::Matrix3d R = Rj * Ri.transpose();
     const Eigen::Vector3d t = r.images[j].t - R * r.images[i].t;
-    const Eigen::Matrix3d F = Kof(r.CameraOf(j)).inverse().transpose() * Skew(t) * R * Kof(r.CameraOf(i)).inverse();
+    const Eigen::Matrix3d F = r.CameraOf(j).K().inverse().transpose() * Skew(t) * R * r.CameraOf(i).K().inverse();
     out[p].i = i;
     out[p].j = j;
     out[p].F = F;

@@ -11,6 +11,11 @@ namespace dage {
 
 struct SfmCamera {
   double f = 0, cx = 0, cy = 0;   // pixels; one focal (square pixels)
+  Eigen::Matrix3d K() const {
+    Eigen::Matrix3d k;
+    k << f, 0, cx, 0, f, cy, 0, 0, 1;
+    return k;
+  }
 };
 
 struct SfmImage {
