@@ -7,8 +7,10 @@ if(DAGE_WITH_TORCH)
   target_compile_definitions(dage_net_bench PRIVATE DAGE_BENCH_SHARED_DIR="${DAGE_SHARED_DIR}")
 endif()
 # Registration against texture strength, next to COLMAP 3.8 (a program, not a timing benchmark).
+add_library(dage_bench_colmap STATIC colmap_run.cc)
+target_link_libraries(dage_bench_colmap PUBLIC dage_formats)
 add_executable(texture_ring texture_ring.cc)
-target_link_libraries(texture_ring PRIVATE dage_core_classical dage_datasets dage_eval spdlog::spdlog)
+target_link_libraries(texture_ring PRIVATE dage_core_classical dage_datasets dage_eval dage_bench_colmap spdlog::spdlog)
 # Nearest-neighbour query cost, the previous PCL path against the current one, side by side.
 find_package(MPI QUIET COMPONENTS C)
 find_package(PCL REQUIRED COMPONENTS common kdtree)
@@ -16,3 +18,10 @@ add_executable(nn_bench nn_bench.cc)
 target_link_libraries(nn_bench PRIVATE dage_fusion OpenMP::OpenMP_CXX)
 target_include_directories(nn_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_link_libraries(nn_bench PRIVATE ${PCL_LIBRARIES})
+# Matching cost against collection size: retrieval (N k pairs) next to exhaustive (N^2 / 2).
+add_executable(matching_scale matching_scale.cc)
+target_link_libraries(matching_scale PRIVATE dage_core_classical dage_datasets spdlog::spdlog OpenMP::OpenMP_CXX)
+# A distorted, two-camera, shuffled collection made from DTU scan 37, against COLMAP 3.8.
+add_executable(lens_collection lens_collection.cc)
+target_link_libraries(lens_collection PRIVATE dage_core_classical dage_datasets dage_eval dage_formats dage_bench_colmap spdlog::spdlog)
+target_compile_definitions(lens_collection PRIVATE DAGE_BENCH_SHARED_DIR="${DAGE_SHARED_DIR}")

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "base/error.h"
+#include "bench/colmap_run.h"
 #include "datasets/loaders.h"
 #include "datasets/synthetic_scene.h"
 #include "stages/core/classical/classical_core.h"
@@ -95,32 +96,15 @@ Score RunDage(const SyntheticScene& sc) {
 }
 
 Score RunColmap(const std::string& scene_dir, const SyntheticScene& sc) {
-  const std::string ws = scene_dir + "/colmap";
-  fs::remove_all(ws);
-  fs::create_directories(ws + "/sparse");
-  const std::string db = ws + "/database.db", log = " >> " + ws + "/log.txt 2>&1";
-  const auto t0 = std::chrono::steady_clock::now();
-  const std::string cmds[] = {
-      "colmap feature_extractor --database_path " + db + " --image_path " + scene_dir + "/images --ImageReader.single_camera 1 --SiftExtraction.use_gpu 0",
-      "colmap exhaustive_matcher --database_path " + db + " --SiftMatching.use_gpu 0",
-      "colmap mapper --database_path " + db + " --image_path " + scene_dir + "/images --output_path " + ws + "/sparse"};
+  const bench::ColmapSparseRun run = bench::RunColmapSparse(scene_dir + "/images", scene_dir + "/colmap", "--ImageReader.single_camera 1");
   Score s;
-  for (const auto& c : cmds)
-    if (std::system((c + log).c_str()) != 0) break;  // the mapper exits non-zero when it builds no model
-  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  // The largest model COLMAP wrote.
-  Score best = s;
-  best.note = "no model";
-  for (const auto& e : fs::directory_iterator(ws + "/sparse")) {
-    try {
-      const GroundTruth m = LoadColmapModel(e.path().string());
-      Score sc_m = ScorePoses(m.names, m.poses, sc);
-      sc_m.seconds = s.seconds;
-      if (sc_m.registered > best.registered || !best.note.empty()) best = sc_m;
-    } catch (const Error&) {
-    }
-  }
-  return best;
+  s.seconds = run.seconds;
+  s.note = "no model";
+  if (run.model_dir.empty()) return s;
+  const GroundTruth m = LoadColmapModel(run.model_dir);
+  s = ScorePoses(m.names, m.poses, sc);
+  s.seconds = run.seconds;
+  return s;
 }
 
 std::string Cell(const Score& s) {

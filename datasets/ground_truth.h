@@ -21,10 +21,6 @@ struct GroundTruth {
   PointCloud surface;                       // reference surface samples (with normals when known)
   TriangleMesh mesh;                        // reference mesh when the dataset has one
   bool metric = true;                       // poses/depth in metres
-  // Cameras with lens distortion the intrinsics above leave out (a COLMAP SIMPLE_RADIAL, RADIAL
-  // or OPENCV camera with non-zero coefficients), one line each; fine for poses, not as known
-  // intrinsics.
-  std::vector<std::string> distorted_cameras;
 
   size_t size() const { return names.size(); }
   bool HasDepth() const { return !depth.empty(); }

@@ -9,6 +9,7 @@
 
 #include "base/error.h"
 #include "datasets/loaders.h"
+#include "export/colmap_model.h"
 
 namespace dage {
 namespace fs = std::filesystem;
@@ -84,9 +85,6 @@ std::optional<Intrinsics> KnownIntrinsics::For(const std::string& frame_name, in
 
 KnownIntrinsics KnownIntrinsicsOf(const GroundTruth& gt, const std::string& spec) {
   if (gt.intrinsics.size() != gt.names.size() || gt.names.empty()) Fail(spec, "has no per-image intrinsics", kFix);
-  if (!gt.distorted_cameras.empty())
-    Fail(spec, "has lens distortion (" + gt.distorted_cameras[0] + ") that the classical core does not model",
-         "undistort first (colmap image_undistorter) and give the undistorted model and images");
   KnownIntrinsics k;
   for (size_t i = 0; i < gt.size(); ++i) {
     CheckFocal(gt.intrinsics[i], spec + " (" + gt.names[i] + ")");
@@ -108,6 +106,17 @@ KnownIntrinsics ParseKnownIntrinsics(const std::string& spec) {
     SelectOptions sel;
     sel.with_depth = false;  // only the intrinsics are wanted (the check and the run both parse the spec)
     return KnownIntrinsicsOf(LoadGroundTruth(spec, sel), spec);
+  }
+  if (fs::path(spec).filename() == "cameras.txt") {
+    // COLMAP's cameras.txt alone: one camera for every frame (lens included). Which image uses
+    // which of several cameras is in images.txt: then the model folder is needed.
+    const auto cameras = ReadColmapCamerasText(spec);
+    if (cameras.size() != 1)
+      Fail(spec, "holds " + std::to_string(cameras.size()) + " cameras and no images.txt to say which image uses which",
+           "give the model folder (cameras.txt with images.txt) as --intrinsics");
+    k.shared = IntrinsicsOfColmapCamera(cameras.begin()->second);
+    CheckFocal(*k.shared, spec);
+    return k;
   }
   std::ifstream f(spec);
   if (!f) Fail(spec, "cannot open intrinsics file", kFix);

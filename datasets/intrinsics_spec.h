@@ -30,8 +30,8 @@ struct KnownIntrinsics {
 
 // Throws dage::Error naming the value or file and the fix.
 KnownIntrinsics ParseKnownIntrinsics(const std::string& spec);
-// The per-image intrinsics of a dataset already loaded (spec names it in errors); refuses
-// cameras with lens distortion.
+// The per-image intrinsics of a dataset already loaded (spec names it in errors), lens
+// distortion included.
 KnownIntrinsics KnownIntrinsicsOf(const GroundTruth& gt, const std::string& spec);
 // The single-camera forms only (fails on a rig file or folder).
 Intrinsics ParseIntrinsicsSpec(const std::string& spec);

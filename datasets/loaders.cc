@@ -59,7 +59,6 @@ GroundTruth Select(const GroundTruth& gt, const SelectOptions& sel) {
   out.surface = gt.surface;
   out.mesh = gt.mesh;
   out.metric = gt.metric;
-  out.distorted_cameras = gt.distorted_cameras;
   for (size_t i = 0; i < gt.size(); ++i) {
     if (!InRange(int(i), sel)) continue;
     out.names.push_back(gt.names[i]);

@@ -265,6 +265,17 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
   }
 
   sc.intrinsics = Intrinsics::FromFocal(opt.width, opt.height, opt.focal);
+  sc.intrinsics.distortion = opt.distortion;
+  sc.intrinsics.distortion_params = opt.distortion_params;
+  Intrinsics second = Intrinsics::FromFocal(opt.second_width, opt.second_height, opt.second_focal);
+  second.distortion = opt.distortion;
+  second.distortion_params = opt.second_distortion_params;
+  for (const Intrinsics* in : {&sc.intrinsics, &second})
+    if ((in == &sc.intrinsics || opt.second_camera_every > 0) && int(in->distortion_params.size()) != LensParameterCount(in->distortion))
+      Fail("synthetic scene", "the lens model takes " + std::to_string(LensParameterCount(in->distortion)) + " coefficients, got " +
+                                  std::to_string(in->distortion_params.size()), "give k1 | k1 k2 | k1 k2 p1 p2");
+  for (int i = 0; i < opt.num_frames; ++i)
+    sc.frame_intrinsics.push_back(opt.second_camera_every > 0 && i % opt.second_camera_every == opt.second_camera_every - 1 ? second : sc.intrinsics);
   const Eigen::Vector3d target(0, 0.55, 0);
   for (int i = 0; i < opt.num_frames; ++i) {
     const double s = opt.num_frames > 1 ? double(i) / (opt.num_frames - 1) : 0.0;
@@ -291,12 +302,13 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
   const Eigen::Vector3d light = Eigen::Vector3d(0.4, -1.0, 0.3).normalized();
   const int ss = std::max(1, opt.supersampling);
   for (int i = 0; i < opt.num_frames; ++i) {
-    cv::Mat img(opt.height, opt.width, CV_8UC3), depth(opt.height, opt.width, CV_32F);
+    const Intrinsics& K = sc.frame_intrinsics[i];
+    cv::Mat img(K.height, K.width, CV_8UC3), depth(K.height, K.width, CV_32F);
     const Pose& P = sc.poses[i];
 #pragma omp parallel for schedule(dynamic, 4)
-    for (int v = 0; v < opt.height; ++v) {
-      for (int u = 0; u < opt.width; ++u) {
-        Eigen::Vector3d rc = sc.intrinsics.Unproject(u, v);
+    for (int v = 0; v < K.height; ++v) {
+      for (int u = 0; u < K.width; ++u) {
+        Eigen::Vector3d rc = K.UnprojectWithLens(u, v);
         Eigen::Vector3d dir = (P.R * rc).normalized();
         Eigen::Vector3d n;
         double t = CastRay(sc.primitives, P.t, dir, &n, nullptr);
@@ -305,7 +317,7 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
         for (int sy = 0; sy < ss; ++sy)
           for (int sx = 0; sx < ss; ++sx) {
             const double du = (sx + 0.5) / ss - 0.5, dv = (sy + 0.5) / ss - 0.5;
-            Eigen::Vector3d d2 = (P.R * sc.intrinsics.Unproject(u + du, v + dv)).normalized();
+            Eigen::Vector3d d2 = (P.R * K.UnprojectWithLens(u + du, v + dv)).normalized();
             Eigen::Vector3d n2;
             int hit = -1;
             double t2 = CastRay(sc.primitives, P.t, d2, &n2, &hit);
@@ -358,8 +370,11 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
     for (size_t f = 0; f < sc.poses.size() && !keep[i]; ++f) {
       const Eigen::Vector3d xc = sc.poses[f].WorldToCamera(x);
       if (xc.z() <= 1e-6) continue;
-      const Eigen::Vector2d uv = sc.intrinsics.Project(xc);
-      if (uv.x() < 0 || uv.y() < 0 || uv.x() > opt.width - 1 || uv.y() > opt.height - 1) continue;
+      const Intrinsics& K = sc.frame_intrinsics[f];
+      const Eigen::Vector2d uv = K.ProjectWithLens(xc);
+      if (uv.x() < 0 || uv.y() < 0 || uv.x() > K.width - 1 || uv.y() > K.height - 1) continue;
+      // A lens folds rays far outside its field back into the image: the pixel's own ray must be this one.
+      if (K.HasDistortion() && !((K.UnprojectWithLens(uv.x(), uv.y()).normalized() - xc.normalized()).norm() < 1e-6)) continue;
       Eigen::Vector3d dir = x - sc.poses[f].t;
       const double dist = dir.norm();
       dir /= dist;
@@ -401,6 +416,7 @@ void WriteSyntheticScene(const SyntheticScene& sc, const std::string& dir) {
     });
     WriteMatNpy(dir + "/" + dep, sc.depth[i]);
     j["frames"].push_back({{"name", std::string(name) + ".png"}, {"image", img}, {"depth", dep}, {"pose_c2w", ToJson(sc.poses[i])}});
+    if (i < sc.frame_intrinsics.size()) j["frames"].back()["intrinsics"] = ToJson(sc.frame_intrinsics[i]);
   }
   WritePly(dir + "/gt_mesh.ply", sc.mesh);
   WritePly(dir + "/gt_points.ply", sc.surface);
@@ -416,7 +432,7 @@ GroundTruth LoadSynthetic(const std::string& dir) {
     for (const auto& f : j.at("frames")) {
       gt.names.push_back(f.at("name"));
       gt.image_paths.push_back(dir + "/" + f.at("image").get<std::string>());
-      gt.intrinsics.push_back(in);
+      gt.intrinsics.push_back(f.contains("intrinsics") ? IntrinsicsFromJson(f["intrinsics"]) : in);
       gt.poses.push_back(PoseFromJson(f.at("pose_c2w")));
       gt.depth.push_back(ReadMatNpy(dir + "/" + f.at("depth").get<std::string>()));
     }

@@ -33,6 +33,16 @@ struct SyntheticOptions {
   double surface_sample_spacing = 0.01;  // metres between GT surface samples
   bool occluding_wall = false;     // adds a free-standing wall between cameras and objects (occlusion tests)
   double texture_strength = 1.0;   // contrast of the surface textures: 1 full, 0 flat colour (weak-texture tests)
+  // Lens of the camera: COLMAP's model and coefficients (k1 | k1 k2 | k1 k2 p1 p2), rendered
+  // exactly (each pixel's ray through the inverted lens).
+  DistortionModel distortion = DistortionModel::kNone;
+  std::vector<double> distortion_params;
+  // A second camera (another size, focal and lens of the same model) takes every k-th frame
+  // (0: one camera).
+  int second_camera_every = 0;
+  int second_width = 480, second_height = 360;   // pixels
+  double second_focal = 360.0;                   // pixels
+  std::vector<double> second_distortion_params;  // same model as the first camera
 };
 
 // A scene primitive in world coordinates (world: x right, y down, z forward; floor at y = +1.2).
@@ -48,7 +58,8 @@ struct Primitive {
 struct SyntheticScene {
   SyntheticOptions options;
   std::vector<Primitive> primitives;
-  Intrinsics intrinsics;
+  Intrinsics intrinsics;                 // the first camera
+  std::vector<Intrinsics> frame_intrinsics;  // per frame (the second camera's frames differ)
   std::vector<Pose> poses;
   std::vector<cv::Mat> images;  // CV_8UC3 RGB
   std::vector<cv::Mat> depth;   // CV_32F z-depth

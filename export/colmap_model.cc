@@ -273,21 +273,30 @@ ColmapModel ReadColmapBinary(const std::string& dir) {
   return m;
 }
 
+std::map<uint32_t, ColmapCamera> ReadColmapCamerasText(const std::string& path) {
+  std::map<uint32_t, ColmapCamera> cameras;
+  const auto cl = DataLines(path);
+  for (size_t k = 0; k < cl.size(); ++k) {
+    std::istringstream s(cl[k]);
+    ColmapCamera c;
+    if (!(s >> c.id >> c.model >> c.width >> c.height)) Fail(path, "malformed data line " + std::to_string(k + 1), "re-export the model");
+    double v;
+    while (s >> v) c.params.push_back(v);
+    if (ColmapModelNumParams(c.model) < 0) Fail(path, "camera " + std::to_string(c.id) + " has unknown model '" + c.model + "'", "use SIMPLE_PINHOLE..OPENCV");
+    if (int(c.params.size()) != ColmapModelNumParams(c.model))
+      Fail(path, "camera " + std::to_string(c.id) + " (" + c.model + ") has " + std::to_string(c.params.size()) + " parameters, not " +
+                     std::to_string(ColmapModelNumParams(c.model)), "re-export the model");
+    cameras[c.id] = c;
+  }
+  return cameras;
+}
+
 ColmapModel ReadColmapText(const std::string& dir) {
   ColmapModel m;
   auto bad = [&](const std::string& file, size_t line) {
     Fail(dir + "/" + file, "malformed data line " + std::to_string(line + 1), "re-export the model");
   };
-  const auto cl = DataLines(dir + "/cameras.txt");
-  for (size_t k = 0; k < cl.size(); ++k) {
-    std::istringstream s(cl[k]);
-    ColmapCamera c;
-    if (!(s >> c.id >> c.model >> c.width >> c.height)) bad("cameras.txt", k);
-    double v;
-    while (s >> v) c.params.push_back(v);
-    if (ColmapModelNumParams(c.model) < 0) Fail(dir + "/cameras.txt", "camera " + std::to_string(c.id) + " has unknown model '" + c.model + "'", "use SIMPLE_PINHOLE..OPENCV");
-    m.cameras[c.id] = c;
-  }
+  m.cameras = ReadColmapCamerasText(dir + "/cameras.txt");
   // images.txt: two lines per image; the second (points) may be empty, which DataLines drops,
   // so read raw lines here.
   {
@@ -341,12 +350,54 @@ ColmapPinhole ColmapPinholeOf(const ColmapCamera& c) {
   return {c.params[0], c.params[1], c.params[2], c.params[3]};
 }
 
-ColmapDistortion ColmapDistortionOf(const ColmapCamera& c) {
-  ColmapDistortion d;
-  if (c.model == "SIMPLE_RADIAL") d.k1 = c.params[3];
-  if (c.model == "RADIAL") { d.k1 = c.params[3]; d.k2 = c.params[4]; }
-  if (c.model == "OPENCV") { d.k1 = c.params[4]; d.k2 = c.params[5]; d.p1 = c.params[6]; d.p2 = c.params[7]; }
-  return d;
+Intrinsics IntrinsicsOfColmapCamera(const ColmapCamera& c) {
+  Intrinsics in;
+  in.width = int(c.width);
+  in.height = int(c.height);
+  const ColmapPinhole k = ColmapPinholeOf(c);
+  in.fx = k.fx;
+  in.fy = k.fy;
+  // COLMAP's principal point is in its pixel convention (pixel centres at +0.5).
+  in.cx = k.cx - 0.5;
+  in.cy = k.cy - 0.5;
+  if (c.model == "SIMPLE_RADIAL") {
+    in.distortion = DistortionModel::kSimpleRadial;
+    in.distortion_params = {c.params[3]};
+  } else if (c.model == "RADIAL") {
+    in.distortion = DistortionModel::kRadial;
+    in.distortion_params = {c.params[3], c.params[4]};
+  } else if (c.model == "OPENCV") {
+    in.distortion = DistortionModel::kOpenCV;
+    in.distortion_params = {c.params[4], c.params[5], c.params[6], c.params[7]};
+  }
+  return in;
+}
+
+std::vector<double> ColmapParamsOf(const std::string& model, const Intrinsics& k) {
+  const double cx = k.cx + 0.5, cy = k.cy + 0.5, f = 0.5 * (k.fx + k.fy);
+  const LensCoefficients l = k.Lens();
+  DistortionModel m;
+  try {
+    m = DistortionModelFromColmapName(model);
+  } catch (const std::invalid_argument&) {
+    Fail("--camera-model", "unknown COLMAP camera model '" + model + "'", "use SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
+  }
+  for (int i = LensParameterCount(m); i < 4; ++i)
+    if (l[i] != 0)
+      Fail("--camera-model", "COLMAP's " + model + " cannot hold these cameras' lens distortion", "use --camera-model " + ColmapModelNameOf(k) + " (or leave it out)");
+  if (model == "SIMPLE_PINHOLE") return {f, cx, cy};
+  if (model == "PINHOLE") return {k.fx, k.fy, cx, cy};
+  if (model == "SIMPLE_RADIAL") return {f, cx, cy, l[0]};
+  if (model == "RADIAL") return {f, cx, cy, l[0], l[1]};
+  return {k.fx, k.fy, cx, cy, l[0], l[1], l[2], l[3]};
+}
+
+std::string ColmapModelNameOf(const Intrinsics& k) {
+  const LensCoefficients l = k.Lens();
+  if (l[2] != 0 || l[3] != 0) return "OPENCV";
+  if (l[1] != 0) return "RADIAL";
+  if (l[0] != 0) return "SIMPLE_RADIAL";
+  return "PINHOLE";
 }
 
 ColmapModel ReadColmapModel(const std::string& dir) {
@@ -361,16 +412,12 @@ double ColmapMeanReprojectionError(const ColmapModel& m) {
   for (const auto& [id, p] : m.points)
     for (const auto& t : p.track) {
       const auto& im = m.images.at(t.image_id);
-      const auto& cam = m.cameras.at(im.camera_id);
+      const Intrinsics k = IntrinsicsOfColmapCamera(m.cameras.at(im.camera_id));
       const Eigen::Quaterniond q(im.qvec[0], im.qvec[1], im.qvec[2], im.qvec[3]);
       const Eigen::Vector3d x = q * Eigen::Vector3d(p.xyz[0], p.xyz[1], p.xyz[2]) + Eigen::Vector3d(im.tvec[0], im.tvec[1], im.tvec[2]);
-      const auto [fx, fy, cx, cy] = ColmapPinholeOf(cam);
-      double u = x.x() / x.z(), v = x.y() / x.z();
-      const ColmapDistortion k = ColmapDistortionOf(cam);
-      const double r2 = u * u + v * v, rad = k.k1 * r2 + k.k2 * r2 * r2;
-      const double du = u * rad + 2 * k.p1 * u * v + k.p2 * (r2 + 2 * u * u), dv = v * rad + k.p1 * (r2 + 2 * v * v) + 2 * k.p2 * u * v;
+      const Eigen::Vector2d px = k.ProjectWithLens(x) + Eigen::Vector2d(0.5, 0.5);  // back to COLMAP's pixel centres
       const auto& o = im.points2d[t.point2d_idx];
-      sum += std::hypot(fx * (u + du) + cx - o.x, fy * (v + dv) + cy - o.y);
+      sum += std::hypot(px.x() - o.x, px.y() - o.y);
       ++n;
     }
   return n ? sum / n : 0.0;

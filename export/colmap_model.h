@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "scene/camera.h"
+
 namespace dage {
 
 struct ColmapCamera {
@@ -63,6 +65,8 @@ void ValidateColmapModel(const ColmapModel& m, const std::string& where);
 void WriteColmapText(const ColmapModel& m, const std::string& dir);
 void WriteColmapBinary(const ColmapModel& m, const std::string& dir);
 ColmapModel ReadColmapText(const std::string& dir);
+// A cameras.txt on its own (a calibrated rig's cameras without images).
+std::map<uint32_t, ColmapCamera> ReadColmapCamerasText(const std::string& path);
 ColmapModel ReadColmapBinary(const std::string& dir);
 // Reads binary if cameras.bin exists, else text.
 ColmapModel ReadColmapModel(const std::string& dir);
@@ -73,13 +77,14 @@ struct ColmapPinhole {
   double fx = 0, fy = 0, cx = 0, cy = 0;
 };
 ColmapPinhole ColmapPinholeOf(const ColmapCamera& c);
-// The distortion coefficients of a camera (zero for the pinhole models and absent terms).
-struct ColmapDistortion {
-  double k1 = 0, k2 = 0, p1 = 0, p2 = 0;
-  // Any coefficient above eps in magnitude.
-  bool Any(double eps) const { return std::abs(k1) > eps || std::abs(k2) > eps || std::abs(p1) > eps || std::abs(p2) > eps; }
-};
-ColmapDistortion ColmapDistortionOf(const ColmapCamera& c);
+// A COLMAP camera as dage's Intrinsics: OpenCV pixel centres, the lens model and coefficients
+// kept (SIMPLE_RADIAL, RADIAL, OPENCV). Throws dage::Error for a model dage has no lens for.
+Intrinsics IntrinsicsOfColmapCamera(const ColmapCamera& c);
+// The parameters of COLMAP `model` (SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV) for
+// these intrinsics; a lens coefficient the model cannot hold is an error naming --camera-model.
+std::vector<double> ColmapParamsOf(const std::string& model, const Intrinsics& k);
+// The COLMAP model that holds this camera's lens exactly (PINHOLE without one).
+std::string ColmapModelNameOf(const Intrinsics& k);
 
 // Mean reprojection error (pixels) of the model's observations, for checks.
 double ColmapMeanReprojectionError(const ColmapModel& m);

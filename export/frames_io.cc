@@ -20,6 +20,8 @@ std::vector<Frame> LoadFrames(const std::string& dir, bool with_images) {
       f.camera_id = fj.value("camera_id", 0);
       if (fj.contains("focal_mm")) f.focal_mm = fj["focal_mm"].get<double>();
       if (fj.contains("focal_35mm")) f.focal_35mm = fj["focal_35mm"].get<double>();
+      f.exif_camera = fj.value("exif_camera", "");
+      f.from_video = HasVideoExtension(fj.value("source", ""));
       if (with_images) {
         f.image = ReadImageRgb8(dir + "/" + fj.at("file").get<std::string>());
         if (f.image.cols != f.width || f.image.rows != f.height) Fail(dir + "/" + fj.at("file").get<std::string>(), "size differs from frames.json", "re-run ingest");

@@ -68,6 +68,10 @@ ImageHeader ReadImageHeader(const std::string& path) {
     if (o != exif.end() && o->count() > 0) h.orientation = int(o->toLong(0));
     h.focal_mm = RationalTag(exif, "Exif.Photo.FocalLength");
     h.focal_35mm = RationalTag(exif, "Exif.Photo.FocalLengthIn35mmFilm");
+    for (auto [key, out] : {std::pair{"Exif.Image.Make", &h.camera_make}, std::pair{"Exif.Image.Model", &h.camera_model}}) {
+      const auto it = exif.findKey(Exiv2::ExifKey(key));
+      if (it != exif.end() && it->count() > 0) *out = it->toString();
+    }
   } catch (const Exiv2::AnyError& e) {
     Fail(path, std::string("is not a readable image (") + e.what() + ")", "remove it or pass --skip-bad");
   }

@@ -11,6 +11,7 @@ struct ImageHeader {
   int width = 0, height = 0;               // as stored (before EXIF orientation)
   int orientation = 1;                     // EXIF orientation tag (1 = upright)
   std::optional<double> focal_mm, focal_35mm;
+  std::string camera_make, camera_model;   // EXIF Make and Model ("" when absent)
 };
 
 // Reads only the header and EXIF (exiv2). Throws dage::Error naming the file when it is not a

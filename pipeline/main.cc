@@ -110,6 +110,13 @@ int main(int argc, char** argv) {
   syn->add_flag("--occluding-wall", so.occluding_wall, "Add a free-standing wall in front of the objects");
   syn->add_option("--texture-strength", so.texture_strength, "Contrast of the surface textures (1 full, 0 flat)")->check(CLI::Range(0.0, 1.0));
   syn->add_option("--arc", so.orbit_arc_deg, "Degrees of orbit the frames cover (330 with 12 frames: a ring at 30 degree steps)");
+  std::string synth_lens_model = "PINHOLE", second_size;
+  syn->add_option("--camera-model", synth_lens_model, "Lens model: PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
+  syn->add_option("--lens", so.distortion_params, "The lens coefficients (k1 | k1 k2 | k1 k2 p1 p2)")->delimiter(',');
+  syn->add_option("--second-camera-every", so.second_camera_every, "Every N-th frame is taken by a second camera (0: one camera)");
+  syn->add_option("--second-size", second_size, "The second camera's image size, WxH");
+  syn->add_option("--second-focal", so.second_focal, "The second camera's focal length in pixels");
+  syn->add_option("--second-lens", so.second_distortion_params, "The second camera's lens coefficients (same model)")->delimiter(',');
 
   // One subcommand per stage, on an existing workspace: options start from what the workspace
   // recorded, and flags change them.
@@ -185,6 +192,13 @@ int main(int argc, char** argv) {
     }
     if (*syn) {
       so.trajectory = ParseTrajectory(traj);
+      try {
+        so.distortion = DistortionModelFromColmapName(synth_lens_model);
+      } catch (const std::invalid_argument& e) {
+        Fail("--camera-model", e.what(), "use PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
+      }
+      if (!second_size.empty() && std::sscanf(second_size.c_str(), "%dx%d", &so.second_width, &so.second_height) != 2)
+        Fail("--second-size", "'" + second_size + "' is not WxH", "give e.g. 480x360");
       RunSynth(synth_out, so);
       std::printf("synthetic scene written to %s\n", synth_out.c_str());
       return 0;

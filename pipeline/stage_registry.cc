@@ -33,7 +33,7 @@ std::vector<std::string> StageNames() {
 
 void CheckAcrossStages(const PipelineOptions& o) {
   if (!o.core.intrinsics.empty() && o.ingest.PerFrameCamera())
-    Fail("--intrinsics", "gives one fixed camera, which conflicts with --camera per-frame", "drop one of them");
+    Fail("--intrinsics", "gives one fixed camera, which conflicts with --camera per-image", "drop one of them");
 }
 
 std::vector<OptionSection> AllOptionSections(PipelineOptions& o) {

@@ -4,12 +4,12 @@
 #include <string>
 #include <vector>
 
+#include "scene/lens.h"
+
 namespace dage {
 
 // Pixel convention inside dage: OpenCV's, the centre of the top-left pixel is (0, 0).
 // COLMAP puts that centre at (0.5, 0.5); export/ converts.
-enum class DistortionModel { kNone, kSimpleRadial, kRadial, kOpenCV };
-
 struct Intrinsics {
   int width = 0;
   int height = 0;
@@ -46,6 +46,44 @@ struct Intrinsics {
     r.width = w;
     r.height = h;
     return r;
+  }
+
+  // Distortion coefficients (k1, k2, p1, p2), zero where the model has none.
+  LensCoefficients Lens() const {
+    LensCoefficients k{0, 0, 0, 0};
+    for (size_t i = 0; i < distortion_params.size() && i < 4; ++i) k[i] = distortion_params[i];
+    return k;
+  }
+  bool HasDistortion() const {
+    for (double d : distortion_params)
+      if (d != 0) return true;
+    return false;
+  }
+  // The same camera without its lens (what an undistorted image of it is).
+  Intrinsics Pinhole() const {
+    Intrinsics p = *this;
+    p.distortion = DistortionModel::kNone;
+    p.distortion_params.clear();
+    return p;
+  }
+  // Pixel of camera point x through the lens; Project() leaves the lens out.
+  Eigen::Vector2d ProjectWithLens(const Eigen::Vector3d& x) const {
+    const Eigen::Vector2d d = DistortNormalized(Lens(), Eigen::Vector2d(x.x() / x.z(), x.y() / x.z()));
+    return {fx * d.x() + cx, fy * d.y() + cy};
+  }
+  // False where the lens folds back (its radial mapping stops growing, far outside the field of
+  // view of a barrel lens): points there would land on pixels that see something else.
+  bool InLensField(const Eigen::Vector3d& x) const {
+    if (!HasDistortion()) return true;
+    const LensCoefficients k = Lens();
+    const double r2 = (x.x() * x.x() + x.y() * x.y()) / (x.z() * x.z());
+    return 1 + 3 * k[0] * r2 + 5 * k[1] * r2 * r2 > 0;
+  }
+  // Ray (z = 1) of pixel (u, v) through the lens; NaN where the lens model cannot be inverted.
+  Eigen::Vector3d UnprojectWithLens(double u, double v) const {
+    Eigen::Vector2d x;
+    if (!UndistortNormalized(Lens(), Eigen::Vector2d((u - cx) / fx, (v - cy) / fy), &x)) return Eigen::Vector3d::Constant(NAN);
+    return {x.x(), x.y(), 1.0};
   }
 
   Eigen::Vector2d Project(const Eigen::Vector3d& x) const {

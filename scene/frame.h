@@ -15,6 +15,8 @@ struct Frame {
   cv::Mat image;           // CV_8UC3, RGB order, EXIF orientation applied
   std::optional<double> focal_mm;          // EXIF FocalLength
   std::optional<double> focal_35mm;        // EXIF FocalLengthIn35mmFilm
+  std::string exif_camera;                 // EXIF Make and Model, "" when absent
+  bool from_video = false;                 // a frame of a video (ordered in time), not a photo
   // Focal length in pixels implied by EXIF (35 mm equivalent over a 36 mm wide frame), or 0.
   double ExifFocalPixels() const {
     if (focal_35mm && *focal_35mm > 0) return *focal_35mm / 36.0 * std::max(width, height);

@@ -1,11 +1,20 @@
 #include "scene/json_utils.h"
 
 #include <cmath>
+#include <stdexcept>
 
 #include "base/atomic_file.h"
 #include "base/error.h"
 
 namespace dage {
+
+DistortionModel DistortionModelFromColmapName(const std::string& name) {
+  if (name == "SIMPLE_PINHOLE" || name == "PINHOLE") return DistortionModel::kNone;
+  if (name == "SIMPLE_RADIAL") return DistortionModel::kSimpleRadial;
+  if (name == "RADIAL") return DistortionModel::kRadial;
+  if (name == "OPENCV") return DistortionModel::kOpenCV;
+  throw std::invalid_argument("unknown COLMAP camera model '" + name + "'");
+}
 
 nlohmann::json ToJson(const Intrinsics& in) {
   nlohmann::json j = {{"width", in.width}, {"height", in.height}, {"fx", in.fx}, {"fy", in.fy}, {"cx", in.cx}, {"cy", in.cy}};

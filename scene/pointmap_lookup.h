@@ -22,8 +22,8 @@ inline bool ValidMapPoint(const cv::Vec3f& p) { return std::isfinite(p[0]) && st
 // False when the point is behind the camera or projects outside the pointmap.
 inline bool SamplePointmap(const FramePrediction& f, const Eigen::Vector3d& x_world, PointmapSample* s) {
   s->camera_point = f.pose.WorldToCamera(x_world);
-  if (s->camera_point.z() <= 0) return false;
-  const Eigen::Vector2d uv = f.intrinsics.Project(s->camera_point);
+  if (s->camera_point.z() <= 0 || !f.intrinsics.InLensField(s->camera_point)) return false;
+  const Eigen::Vector2d uv = f.intrinsics.ProjectWithLens(s->camera_point);  // maps are on the frame's own (lens) grid
   s->u = int(std::lround(uv.x()));
   s->v = int(std::lround(uv.y()));
   if (s->u < 0 || s->v < 0 || s->u >= f.points.cols || s->v >= f.points.rows) return false;

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "datasets/loaders.h"
+#include "datasets/synthetic_scene.h"
 #include "base/error.h"
 #include "stages/core/classical/classical_core.h"
 #include "stages/core/classical/features.h"
@@ -173,6 +174,66 @@ TEST(ClassicalSynthetic, RingAtOneHeightKeepsItsOrientation) {
   EXPECT_LT(tm.rotation_error_mean_deg, 0.2);
   EXPECT_LT(tm.ate_rmse, 0.002 * sc.Extent());
   EXPECT_NEAR(p.frames[0].intrinsics.cy, sc.intrinsics.cy, 5.0);
+}
+
+// A user's collection: two cameras of different sizes, focal lengths and lenses (COLMAP's
+// SIMPLE_RADIAL, one barrel, one pincushion), frames in no order and with names that say
+// nothing. Every frame must register, the centres and the lens coefficients come out right, and
+// the dense maps (computed on undistorted images) stay aligned with the frames' own pixels.
+TEST(ClassicalSynthetic, TwoCamerasWithLensDistortionInNoOrder) {
+  SyntheticOptions so;
+  so.num_frames = 16;
+  so.orbit_arc_deg = 120;
+  so.distortion = DistortionModel::kSimpleRadial;
+  so.distortion_params = {-0.12};
+  so.second_camera_every = 3;
+  so.second_width = 480;
+  so.second_height = 360;
+  so.second_focal = 430;
+  so.second_distortion_params = {0.06};
+  const SyntheticScene sc = GenerateSyntheticScene(so);
+  // Shuffled order, opaque names, one camera id per image size (as ingest groups them).
+  std::vector<int> order(so.num_frames);
+  for (int i = 0; i < so.num_frames; ++i) order[i] = (i * 7 + 3) % so.num_frames;
+  std::vector<Frame> frames;
+  for (int k : order) {
+    Frame f;
+    char name[32];
+    std::snprintf(name, sizeof name, "IMG_%04d.png", (k * 37 + 11) % 97);
+    f.name = name;
+    f.image = sc.images[k];
+    f.width = f.image.cols;
+    f.height = f.image.rows;
+    f.camera_id = f.width == so.width ? 0 : 1;
+    frames.push_back(f);
+  }
+  ClassicalOptions opt;
+  opt.mvs.max_side = 320;
+  ClassicalReport rep;
+  const Prediction p = RunClassicalCore(frames, opt, nullptr, &rep);
+  ASSERT_EQ(rep.registered, so.num_frames);
+  std::vector<Pose> est, ref;
+  double worst_k1 = 0;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    est.push_back(p.frames[i].pose);
+    ref.push_back(sc.poses[order[i]]);
+    const Intrinsics& truth = sc.frame_intrinsics[order[i]];
+    ASSERT_EQ(p.frames[i].intrinsics.distortion, DistortionModel::kSimpleRadial);
+    worst_k1 = std::max(worst_k1, std::abs(p.frames[i].intrinsics.distortion_params[0] / truth.distortion_params[0] - 1));
+  }
+  const auto tm = EvaluateTrajectory(est, ref, true);
+  std::vector<cv::Mat> pd = DepthMaps(p), gd(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) cv::resize(sc.depth[order[i]], gd[i], pd[i].size(), 0, 0, cv::INTER_NEAREST);
+  const auto dm = EvaluateDepth(pd, gd, false, 1.25);
+  std::printf("[ two cameras, lens ] centre RMSE %.5f of the extent, k1 %.4f / %.4f (truth -0.12 / 0.06), worst k1 error %.2f %%, "
+              "RMSE %.3f px, dense AbsRel %.4f, coverage %.3f\n",
+              tm.ate_rmse / sc.Extent(), rep.lens[0][0], rep.lens.size() > 1 ? rep.lens[1][0] : 0.0, 100 * worst_k1, rep.reprojection_rmse_px,
+              dm.abs_rel, dm.coverage);
+  EXPECT_LT(tm.ate_rmse, 0.002 * sc.Extent());
+  EXPECT_LT(worst_k1, 0.05);
+  EXPECT_LT(rep.reprojection_rmse_px, 0.5);
+  EXPECT_LT(dm.abs_rel, 0.03);
+  EXPECT_GT(dm.coverage, 0.6);
 }
 
 // Known poses (COLMAP's point_triangulator): the poses come out as given, and the sparse and

@@ -10,6 +10,7 @@
 
 #include <tiny_gltf.h>
 
+#include "datasets/synthetic_scene.h"
 #include "export/bundler.h"
 #include "export/colmap_model.h"
 #include "fusion/alignment.h"
@@ -67,6 +68,51 @@ TEST(ColmapExport, ModelAnalyzerAcceptsGroundTruthExport) {
   const double err = Field(out, "Mean reprojection error");
   EXPECT_GE(err, 0.0) << out;
   EXPECT_LT(err, 0.1) << out;
+}
+
+// A camera with lens distortion goes out as COLMAP's own model of it (SIMPLE_RADIAL here), and
+// COLMAP reads the model, finds our observations where its lens puts them, and undistorts it.
+TEST(ColmapExport, DistortedCameraOpensInModelAnalyzerAndUndistorter) {
+  DAGE_REQUIRE_COLMAP();
+  SyntheticOptions so;
+  so.width = 320;
+  so.height = 240;
+  so.focal = 262.5;
+  so.num_frames = 6;
+  so.distortion = DistortionModel::kSimpleRadial;
+  so.distortion_params = {-0.15};
+  const SyntheticScene sc = GenerateSyntheticScene(so);
+  ExportOptions opt;
+  opt.max_points = 5000;
+  const ColmapModel m = BuildColmapModel(test::FramesOf(sc), test::PredictionFromScene(sc), opt);
+  ASSERT_EQ(m.cameras.size(), 1u);
+  EXPECT_EQ(m.cameras.begin()->second.model, "SIMPLE_RADIAL");
+  EXPECT_EQ(m.cameras.begin()->second.params[3], -0.15);
+  test::TempDir t("colmap_lens");
+  WriteColmapBinary(m, t / "sparse");
+  fs::create_directories(t / "images");
+  for (size_t i = 0; i < sc.images.size(); ++i) {
+    cv::Mat bgr;
+    cv::cvtColor(sc.images[i], bgr, cv::COLOR_RGB2BGR);
+    char nm[32];
+    std::snprintf(nm, sizeof nm, "%05zu.png", i);
+    cv::imwrite(t / ("images/" + std::string(nm)), bgr);
+  }
+  const std::string out = RunShell("colmap model_analyzer --path " + (t / "sparse"));
+  EXPECT_EQ(Field(out, "Cameras"), 1) << out;
+  EXPECT_EQ(Field(out, "Registered images"), 6) << out;
+  const double err = Field(out, "Mean reprojection error");
+  EXPECT_GE(err, 0.0) << out;
+  EXPECT_LT(err, 0.1) << out;  // with the lens; without it the border points would be pixels off
+  EXPECT_NEAR(ColmapMeanReprojectionError(m), err, 0.02);
+  const std::string und = RunShell("colmap image_undistorter --image_path " + (t / "images") + " --input_path " + (t / "sparse") + " --output_path " +
+                                   (t / "undistorted"));
+  const ColmapModel u = ReadColmapModel(t / "undistorted/sparse");
+  ASSERT_EQ(u.images.size(), 6u) << und;
+  EXPECT_EQ(u.cameras.begin()->second.model, "PINHOLE") << und;
+  EXPECT_TRUE(fs::exists(t / "undistorted/images/00000.png")) << und;
+  // COLMAP's undistorted observations agree with its undistorted camera as ours did with the lens.
+  EXPECT_LT(ColmapMeanReprojectionError(u), 0.1);
 }
 
 TEST(ColmapExport, ConverterRoundTripReproducesOurFiles) {

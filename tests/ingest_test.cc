@@ -144,20 +144,53 @@ TEST(Ingest, BadInputsNameTheFile) {
   EXPECT_NE(e.find("broken.mp4"), std::string::npos) << e;
 }
 
-TEST(Ingest, MixedResolutionsNeedPerFrameCamera) {
-  test::TempDir in("ingest-in"), out("ingest-out");
+TEST(Ingest, OneCameraPerImageSizeByDefault) {
+  // As COLMAP groups cameras: a folder of two cameras' photos gets two cameras, not an error.
+  test::TempDir in("ingest-in"), out("ingest-out"), single("ingest-single"), each("ingest-each");
   cv::imwrite(in / "a.png", Pattern(64, 48));
   cv::imwrite(in / "b.png", Pattern(80, 48));
-  const std::string e = IngestError(in.path());
-  EXPECT_NE(e.find("b.png"), std::string::npos) << e;
-  EXPECT_NE(e.find("--camera per-frame"), std::string::npos) << e;
-  IngestOptions o;
-  o.camera = "per-frame";
-  EXPECT_EQ(RunIngest(in.path(), out / "frames", o).frames, 2);
-  // Each frame has its own camera id, which the core and the export read.
-  const auto frames = LoadFrames(out / "frames", false);
-  ASSERT_EQ(frames.size(), 2u);
+  cv::imwrite(in / "c.png", Pattern(64, 48));
+  EXPECT_EQ(RunIngest(in.path(), out / "frames", IngestOptions{}).frames, 3);
+  auto frames = LoadFrames(out / "frames", false);
+  ASSERT_EQ(frames.size(), 3u);
   EXPECT_NE(frames[0].camera_id, frames[1].camera_id);
+  EXPECT_EQ(frames[0].camera_id, frames[2].camera_id);
+  // One camera for all is refused for mixed sizes, naming the image and the fix.
+  IngestOptions o;
+  o.camera = "single";
+  std::string e;
+  try {
+    RunIngest(in.path(), single / "frames", o);
+  } catch (const Error& err) {
+    e = err.what();
+  }
+  EXPECT_NE(e.find("b.png"), std::string::npos) << e;
+  EXPECT_NE(e.find("--camera"), std::string::npos) << e;
+  o.camera = "per-image";
+  EXPECT_EQ(RunIngest(in.path(), each / "frames", o).frames, 3);
+  frames = LoadFrames(each / "frames", false);
+  EXPECT_NE(frames[0].camera_id, frames[2].camera_id);
+  o.camera = "sideways";
+  EXPECT_THROW(RunIngest(in.path(), each / "frames2", o), Error);
+}
+
+TEST(Ingest, PerFolderGivesEachSubfolderACamera) {
+  test::TempDir in("ingest-in"), out("ingest-out");
+  fs::create_directories(in / "left");
+  fs::create_directories(in / "right");
+  cv::imwrite(in / "left/l0.png", Pattern(64, 48));
+  cv::imwrite(in / "left/l1.png", Pattern(64, 48));
+  cv::imwrite(in / "right/r0.png", Pattern(64, 48));
+  IngestOptions o;
+  o.camera = "per-folder";
+  EXPECT_EQ(RunIngest(in.path(), out / "frames", o).frames, 3);
+  const auto frames = LoadFrames(out / "frames", false);
+  ASSERT_EQ(frames.size(), 3u);
+  EXPECT_EQ(frames[0].camera_id, frames[1].camera_id);
+  EXPECT_NE(frames[0].camera_id, frames[2].camera_id);
+  // Two subfolders holding the same file name: refused (frames are known by name).
+  cv::imwrite(in / "right/l0.png", Pattern(64, 48));
+  EXPECT_THROW(RunIngest(in.path(), out / "frames2", o), Error);
 }
 
 TEST(Ingest, SkipBadKeepsTheGoodFrames) {

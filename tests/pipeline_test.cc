@@ -255,7 +255,7 @@ TEST(Cli, IngestNamesTheFilesItDoesNotRead) {
 
 // A COLMAP model handed back (COLMAP's densify-an-existing-reconstruction use): the exported
 // sparse model of one run, given as --from-colmap with --images, reproduces that run's poses,
-// and a distorted COLMAP camera is refused as known intrinsics with a one-line reason.
+// and a distorted COLMAP camera is taken as known intrinsics with its lens.
 TEST(Interop, FromColmapKeepsTheModelsPoses) {
   const std::string scene = test::CachedSceneDir(320, 240, 10);
   test::TempDir t("from_colmap");
@@ -273,7 +273,8 @@ TEST(Interop, FromColmapKeepsTheModelsPoses) {
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 4; ++c) EXPECT_NEAR(pa[r][c], pb[r][c], 1e-6) << "frame " << i;
   }
-  // The same model with a radial distortion coefficient: refused as intrinsics.
+  // The same model with another radial distortion coefficient: taken as known intrinsics, lens
+  // included, and the exported cameras carry it unchanged.
   std::filesystem::create_directories(t / "distorted");
   for (const char* f : {"images.txt", "points3D.txt"}) std::filesystem::copy_file(t / ("a/export/sparse_txt/0/" + std::string(f)), t / ("distorted/" + std::string(f)));
   std::string cams = ReadFile(t / "a/export/sparse_txt/0/cameras.txt"), edited;
@@ -281,14 +282,20 @@ TEST(Interop, FromColmapKeepsTheModelsPoses) {
   for (std::string line; std::getline(lines, line);) {
     if (!line.empty() && line[0] != '#') {
       std::istringstream w(line);
-      std::string id, model, width, height, fx, fy, cx, cy;
-      w >> id >> model >> width >> height >> fx >> fy >> cx >> cy;
-      ASSERT_EQ(model, "PINHOLE");
-      line = id + " OPENCV " + width + " " + height + " " + fx + " " + fy + " " + cx + " " + cy + " 0.05 0 0 0";
+      std::string id, model, width, height, f, cx, cy;
+      w >> id >> model >> width >> height >> f >> cx >> cy;
+      ASSERT_EQ(model, "SIMPLE_RADIAL");  // the default lens model, as COLMAP's
+      line = id + " SIMPLE_RADIAL " + width + " " + height + " " + f + " " + cx + " " + cy + " 0.05";
     }
     edited += line + "\n";
   }
   WriteFileAtomically(t / "distorted/cameras.txt", edited);
-  EXPECT_EQ(test::RunDage("reconstruct --from-colmap " + (t / "distorted") + " --images " + scene + "/images -o " + (t / "c") + " --mesh none", &out), 2);
-  EXPECT_NE(out.find("lens distortion"), std::string::npos) << out;
+  ASSERT_EQ(test::RunDage("reconstruct --from-colmap " + (t / "distorted") + " --images " + scene + "/images -o " + (t / "c") +
+                              " --Classical.dense false --mesh none --format colmap-txt",
+                          &out),
+            0)
+      << out;
+  const std::string exported = ReadFile(t / "c/export/sparse_txt/0/cameras.txt");
+  EXPECT_NE(exported.find(" SIMPLE_RADIAL "), std::string::npos) << exported;
+  EXPECT_NE(exported.find(" 0.05"), std::string::npos) << exported;
 }

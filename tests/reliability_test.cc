@@ -310,10 +310,10 @@ TEST(BadInput, EveryCaseFailsCleanlyWithOneLineNamingTheProblem) {
   { const std::string d = Folder(t, "one"); cv::imwrite(d + "/one.png", Pattern(1, 1)); recon("1x1", d, "", "one.png"); }
   { const std::string d = Folder(t, "huge"); test::WritePngHeaderOnly(d + "/huge.png", 20000, 20000); recon("20000x20000", d, "", "20000x20000"); }
   { const std::string d = Folder(t, "mixed"); cv::imwrite(d + "/a.png", Pattern(64, 48)); cv::imwrite(d + "/b.png", Pattern(80, 48));
-    recon("mixed-resolutions", d, "", "--camera per-frame"); }
+    recon("mixed-resolutions-one-camera", d, "--camera single", "--camera"); }
   WriteFileAtomically(t / "broken.mp4", "not a video at all");
   recon("unopenable-video", t / "broken.mp4", "", "broken.mp4");
-  recon("conflicting-flags", scene + "/images", "--intrinsics 200,200,160,120 --camera per-frame", "--intrinsics");
+  recon("conflicting-flags", scene + "/images", "--intrinsics 200,200,160,120 --camera per-image", "--intrinsics");
   WriteFileAtomically(t / "K.txt", "-262.5 262.5 160 120\n");
   recon("negative-focal", scene + "/images", "--intrinsics " + (t / "K.txt"), "K.txt");
   recon("unwritable-output", scene + "/images", "", "/proc/dage-ws");

@@ -73,9 +73,10 @@ Prediction PredictionFromScene(const SyntheticScene& sc, double rot_deg, double 
     std::snprintf(nm, sizeof nm, "%05zu.png", i);
     f.name = nm;
     f.registered = true;
-    f.intrinsics = sc.intrinsics;
-    f.original_width = sc.intrinsics.width;
-    f.original_height = sc.intrinsics.height;
+    const Intrinsics& K = i < sc.frame_intrinsics.size() ? sc.frame_intrinsics[i] : sc.intrinsics;
+    f.intrinsics = K;
+    f.original_width = K.width;
+    f.original_height = K.height;
     f.pose = sc.poses[i];
     if (rot_deg > 0 || trans > 0) {
       Eigen::Vector3d w(N(rng), N(rng), N(rng));
@@ -91,7 +92,7 @@ Prediction PredictionFromScene(const SyntheticScene& sc, double rot_deg, double 
         float z = d.at<float>(y, x);
         if (!(z > 0)) continue;
         if (depth_rel > 0) z *= float(1.0 + depth_rel * N(rng));
-        const Eigen::Vector3d r = sc.intrinsics.Unproject(x, y) * z;
+        const Eigen::Vector3d r = K.UnprojectWithLens(x, y) * z;
         f.points.at<cv::Vec3f>(y, x) = cv::Vec3f(float(r.x()), float(r.y()), float(r.z()));
         f.confidence.at<float>(y, x) = 1.f;
       }

@@ -62,7 +62,7 @@ class CoreStage : public Stage {
       ClassicalReport cr;
       pred = RunClassicalCore(frames, o_.classical, known ? &*known : nullptr, &cr, poses.empty() ? nullptr : &poses);
       rep = {{"core", "classical"}, {"registered", cr.registered}, {"unregistered", cr.unregistered}, {"focal_initial", cr.focal_initial},
-             {"focal_final", cr.focal_final}, {"reprojection_rmse_px", cr.reprojection_rmse_px}, {"points", cr.points},
+             {"focal_final", cr.focal_final}, {"lens_k1_k2_p1_p2", cr.lens}, {"reprojection_rmse_px", cr.reprojection_rmse_px}, {"points", cr.points},
              {"mean_track_length", cr.mean_track_length}, {"seconds_sparse", cr.seconds_sparse}, {"seconds_dense", cr.seconds_dense},
              {"features_per_image", cr.features_per_image}, {"intrinsics_given", known.has_value()}, {"poses_given", !poses.empty()}, {"model_guided_pairs", cr.model_guided_pairs}};
     } else {

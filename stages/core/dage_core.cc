@@ -22,7 +22,7 @@ Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& 
   for (const auto& f : frames) {
     if (f.image.size() != frames[0].image.size())
       Fail(f.name, "has a different size from the first frame (" + std::to_string(frames[0].width) + "x" + std::to_string(frames[0].height) + ")",
-           "the DAGE network takes frames of one size: resize them, or use --core classical with --camera per-frame");
+           "the DAGE network takes frames of one size: resize them, or use --core classical (one camera per image size)");
     images.push_back(f.image);
     names.push_back(f.name);
   }
@@ -31,6 +31,8 @@ Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& 
   std::optional<Intrinsics> known;
   if (known_intrinsics) {
     known = known_intrinsics->At(frames[0].width, frames[0].height);
+    if (known->HasDistortion())
+      Fail("--intrinsics", "has lens distortion, which the DAGE network does not model", "undistort the images first (colmap image_undistorter) or use --core classical");
     nopt.known_fx_px = 0.5 * (known->fx + known->fy);
   }
   nopt.config = opt.config;

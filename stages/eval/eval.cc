@@ -56,7 +56,9 @@ cv::Mat GtPoints(const cv::Mat& depth, const Intrinsics& in) {
   for (int y = 0; y < depth.rows; ++y)
     for (int x = 0; x < depth.cols; ++x) {
       const float z = depth.at<float>(y, x);
-      if (z > 0) out.at<cv::Vec3f>(y, x) = cv::Vec3f(float((x - k.cx) / k.fx * z), float((y - k.cy) / k.fy * z), z);
+      if (!(z > 0)) continue;
+      const Eigen::Vector3d ray = k.UnprojectWithLens(x, y);  // the pixel's ray through the lens (the pinhole ray without one)
+      out.at<cv::Vec3f>(y, x) = cv::Vec3f(float(ray.x() * z), float(ray.y() * z), z);
     }
   return out;
 }

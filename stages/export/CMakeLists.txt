@@ -1,2 +1,2 @@
 add_library(dage_export_stage colmap_builder.cc dense_workspace.cc run_export.cc export_stage.cc)
-target_link_libraries(dage_export_stage PUBLIC dage_scene dage_formats PRIVATE opencv_imgproc opencv_imgcodecs)
+target_link_libraries(dage_export_stage PUBLIC dage_scene dage_formats PRIVATE dage_undistortion opencv_imgproc opencv_imgcodecs)

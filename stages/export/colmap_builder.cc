@@ -1,6 +1,7 @@
 // BuildColmapModel: a COLMAP sparse model from a Prediction, with multi-view tracks.
 #include <Eigen/Geometry>
 #include <cmath>
+#include <map>
 #include <unordered_set>
 
 #include "base/error.h"
@@ -10,17 +11,6 @@
 
 namespace dage {
 namespace {
-
-std::vector<double> CameraParams(const std::string& model, const Intrinsics& k) {
-  // COLMAP's principal point is half a pixel right/down of OpenCV's (pixel centres at +0.5).
-  const double cx = k.cx + 0.5, cy = k.cy + 0.5, f = 0.5 * (k.fx + k.fy);
-  if (model == "SIMPLE_PINHOLE") return {f, cx, cy};
-  if (model == "PINHOLE") return {k.fx, k.fy, cx, cy};
-  if (model == "SIMPLE_RADIAL") return {f, cx, cy, k.distortion == DistortionModel::kSimpleRadial && !k.distortion_params.empty() ? k.distortion_params[0] : 0.0};
-  if (model == "RADIAL") return {f, cx, cy, 0.0, 0.0};
-  if (model == "OPENCV") return {k.fx, k.fy, cx, cy, 0, 0, 0, 0};
-  Fail("--camera-model", "unknown COLMAP camera model '" + model + "'", "use SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
-}
 
 bool Valid(const cv::Vec3f& p) { return std::isfinite(p[2]) && p[2] > 0; }
 
@@ -32,7 +22,7 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
   const int n = int(pred.frames.size());
   std::vector<uint32_t> image_id(n, 0);
   std::vector<Intrinsics> full(n);
-  const bool frames_have_own_cameras = FramesHaveSeveralCameras(frames);  // --camera per-frame
+  std::map<uint32_t, int> camera_of_id;  // COLMAP camera id -> ingest camera id
   // Cameras at the original resolution.
   for (int i = 0; i < n; ++i) {
     const auto& f = pred.frames[i];
@@ -41,18 +31,23 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
     const int H = f.original_height > 0 ? f.original_height : (i < int(frames.size()) ? frames[i].height : f.intrinsics.height);
     full[i] = (f.intrinsics.width == W && f.intrinsics.height == H) ? f.intrinsics : f.intrinsics.Rescaled(W, H);
     ColmapCamera cam;
-    cam.model = opt.camera_model;
+    // "auto": the model that holds the core's lens exactly (PINHOLE when it has none).
+    cam.model = opt.camera_model == "auto" ? ColmapModelNameOf(full[i]) : opt.camera_model;
     cam.width = W;
     cam.height = H;
-    cam.params = CameraParams(opt.camera_model, full[i]);
+    cam.params = ColmapParamsOf(cam.model, full[i]);
+    // Frames share a COLMAP camera when ingest gave them one camera and the core the same
+    // intrinsics (a core may give each frame its own focal).
+    const int ingest_camera = i < int(frames.size()) ? frames[i].camera_id : 0;
     uint32_t cid = 0;
-    if (!opt.per_frame_cameras && !frames_have_own_cameras)
+    if (!opt.per_frame_cameras)
       for (const auto& [id, c] : m.cameras)
-        if (c.width == cam.width && c.height == cam.height && c.params == cam.params) cid = id;
+        if (camera_of_id[id] == ingest_camera && c.model == cam.model && c.width == cam.width && c.height == cam.height && c.params == cam.params) cid = id;
     if (cid == 0) {
       cid = uint32_t(m.cameras.size() + 1);
       cam.id = cid;
       m.cameras[cid] = cam;
+      camera_of_id[cid] = ingest_camera;
     }
     ColmapImage im;
     im.id = uint32_t(i + 1);
@@ -129,7 +124,7 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
             if (j == i || !image_id[j] || g.points.empty()) continue;
             PointmapSample sj;
             if (!SamplePointmap(g, Xw, &sj) || !PointmapAgrees(sj, opt.track_rel_depth, true)) continue;  // occluded or inconsistent
-            const Eigen::Vector2d full_uv = full[j].Project(sj.camera_point) + Eigen::Vector2d(0.5, 0.5);
+            const Eigen::Vector2d full_uv = full[j].ProjectWithLens(sj.camera_point) + Eigen::Vector2d(0.5, 0.5);
             obs.push_back({j, full_uv});
           }
           if (obs.size() < 2 && !opt.keep_single_view) continue;
@@ -155,9 +150,9 @@ ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction&
       const auto& cam = m.cameras[im.camera_id];
       const Eigen::Quaterniond q(im.qvec[0], im.qvec[1], im.qvec[2], im.qvec[3]);
       const Eigen::Vector3d xc = q * Eigen::Vector3d(p.xyz[0], p.xyz[1], p.xyz[2]) + Eigen::Vector3d(im.tvec[0], im.tvec[1], im.tvec[2]);
-      const auto [fx, fy, cx, cy] = ColmapPinholeOf(cam);
+      const Eigen::Vector2d px = IntrinsicsOfColmapCamera(cam).ProjectWithLens(xc) + Eigen::Vector2d(0.5, 0.5);
       const auto& o = im.points2d[t.point2d_idx];
-      e += std::hypot(fx * xc.x() / xc.z() + cx - o.x, fy * xc.y() / xc.z() + cy - o.y);
+      e += std::hypot(px.x() - o.x, px.y() - o.y);
     }
     p.error = p.track.empty() ? 0 : e / p.track.size();
   }

@@ -9,6 +9,7 @@
 
 #include "base/atomic_file.h"
 #include "base/error.h"
+#include "scene/undistortion.h"
 
 namespace dage {
 namespace fs = std::filesystem;
@@ -53,7 +54,18 @@ void WriteDenseWorkspace(const std::string& dir, const std::vector<Frame>& frame
   fs::create_directories(dir + "/stereo/depth_maps");
   fs::create_directories(dir + "/stereo/normal_maps");
   // COLMAP's MVS reads undistorted PINHOLE cameras: write the sparse model as PINHOLE.
+  // Images seen through a lens are undistorted onto the same focal and principal point (as
+  // COLMAP's image_undistorter, without its cropping), and so are their keypoints and maps.
   ColmapModel sparse = model;
+  for (auto& [id, im] : sparse.images) {
+    const Intrinsics lens = IntrinsicsOfColmapCamera(model.cameras.at(im.camera_id));
+    if (!lens.HasDistortion()) continue;
+    const Intrinsics pin = lens.Pinhole();
+    for (auto& p : im.points2d) {
+      const Eigen::Vector2d u = pin.Project(lens.UnprojectWithLens(p.x - 0.5, p.y - 0.5));
+      if (u.allFinite()) { p.x = u.x() + 0.5; p.y = u.y() + 0.5; }
+    }
+  }
   for (auto& [id, c] : sparse.cameras) {
     const auto [fx, fy, cx, cy] = ColmapPinholeOf(c);
     c.model = "PINHOLE";
@@ -64,12 +76,13 @@ void WriteDenseWorkspace(const std::string& dir, const std::vector<Frame>& frame
   for (size_t i = 0; i < pred.frames.size(); ++i) {
     const auto& f = pred.frames[i];
     if (!f.registered || f.points.empty() || i >= frames.size()) continue;
+    const int W = frames[i].width, H = frames[i].height;
+    const Intrinsics lens = f.intrinsics.At(W, H);
     cv::Mat bgr;
-    cv::cvtColor(frames[i].image, bgr, cv::COLOR_RGB2BGR);
+    cv::cvtColor(lens.HasDistortion() ? UndistortImage(frames[i].image, lens, cv::INTER_LINEAR) : frames[i].image, bgr, cv::COLOR_RGB2BGR);
     WriteAtomically(dir + "/images/" + f.name, [&](const std::string& tmp) {
       if (!cv::imwrite(tmp, bgr)) Fail(tmp, "cannot write image", "check disk space");
     });
-    const int W = frames[i].width, H = frames[i].height;
     // Depth (metric-scaled z) and camera-facing normals, resampled to the original size.
     cv::Mat depth(f.points.size(), CV_32F, cv::Scalar(0)), normal(f.points.size(), CV_32FC3, cv::Scalar(0, 0, 0));
     for (int y = 0; y < f.points.rows; ++y)
@@ -89,6 +102,10 @@ void WriteDenseWorkspace(const std::string& dir, const std::vector<Frame>& frame
     if (depth.cols != W || depth.rows != H) {
       cv::resize(depth, depth, cv::Size(W, H), 0, 0, cv::INTER_NEAREST);
       cv::resize(normal, normal, cv::Size(W, H), 0, 0, cv::INTER_NEAREST);
+    }
+    if (lens.HasDistortion()) {
+      depth = UndistortImage(depth, lens, cv::INTER_NEAREST);
+      normal = UndistortImage(normal, lens, cv::INTER_NEAREST);
     }
     WriteColmapArray(dir + "/stereo/depth_maps/" + f.name + ".geometric.bin", depth);
     WriteColmapArray(dir + "/stereo/normal_maps/" + f.name + ".geometric.bin", normal);

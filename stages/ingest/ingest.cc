@@ -4,6 +4,9 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <map>
+#include <set>
+#include <sstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -39,16 +42,44 @@ nlohmann::json FrameJson(const Frame& f, int i, const std::string& source) {
                       {"camera_id", f.camera_id}};
   if (f.focal_mm) j["focal_mm"] = *f.focal_mm;
   if (f.focal_35mm) j["focal_35mm"] = *f.focal_35mm;
+  if (!f.exif_camera.empty()) j["exif_camera"] = f.exif_camera;
   return j;
 }
 
+// Camera ids as COLMAP's feature extractor groups images: by default one camera per (EXIF make
+// and model, EXIF focal, image size), so a folder of two phones' photos gets two cameras.
+class CameraGroups {
+ public:
+  CameraGroups(IngestOptions::Grouping g, const std::string& input) : grouping_(g), input_(input) {}
+  int IdOf(const Frame& f, const std::string& source, int index) {
+    std::string key;
+    switch (grouping_) {
+      case IngestOptions::Grouping::kSingle: return 0;
+      case IngestOptions::Grouping::kPerImage: return index;
+      case IngestOptions::Grouping::kPerFolder: key = fs::path(source).parent_path().lexically_relative(input_).string(); break;
+      case IngestOptions::Grouping::kAuto: {
+        std::ostringstream k;
+        k << f.exif_camera << '|' << (f.focal_mm ? *f.focal_mm : 0.0) << '|' << (f.focal_35mm ? *f.focal_35mm : 0.0) << '|' << f.width << 'x' << f.height;
+        key = k.str();
+        break;
+      }
+    }
+    return ids_.emplace(key, int(ids_.size())).first->second;
+  }
+
+ private:
+  IngestOptions::Grouping grouping_;
+  std::string input_;
+  std::map<std::string, int> ids_;
+};
+
 void CheckResolutions(const std::vector<Frame>& frames, const IngestOptions& opt, std::vector<std::string>& problems) {
-  if (opt.PerFrameCamera() || frames.empty()) return;
+  if (opt.CameraGrouping() != IngestOptions::Grouping::kSingle || frames.empty()) return;
   for (const auto& f : frames)
     if (f.width != frames[0].width || f.height != frames[0].height)
       problems.push_back(f.name + ": resolution " + std::to_string(f.width) + "x" + std::to_string(f.height) + " differs from " +
                          frames[0].name + " (" + std::to_string(frames[0].width) + "x" + std::to_string(frames[0].height) +
-                         "); pass --camera per-frame for mixed sources");
+                         "), but --camera single gives all frames one camera; leave --camera out (one camera per size and EXIF camera) for mixed sources");
 }
 
 IngestReport IngestVideo(const std::string& input, const std::string& dir, const IngestOptions& opt) {
@@ -87,6 +118,14 @@ IngestReport IngestVideo(const std::string& input, const std::string& dir, const
 
 }  // namespace
 
+IngestOptions::Grouping IngestOptions::CameraGrouping() const {
+  if (camera == "auto") return Grouping::kAuto;
+  if (camera == "single") return Grouping::kSingle;
+  if (camera == "per-folder") return Grouping::kPerFolder;
+  if (camera == "per-image") return Grouping::kPerImage;
+  Fail("--camera", "unknown camera grouping '" + camera + "'", "use auto, single, per-folder or per-image");
+}
+
 IngestReport RunIngest(const std::string& input, const std::string& dir, const IngestOptions& opt) {
   if (!fs::exists(input)) Fail(input, "does not exist", "give a folder of images or a video file");
   fs::create_directories(dir);
@@ -95,7 +134,11 @@ IngestReport RunIngest(const std::string& input, const std::string& dir, const I
     if (HasVideoExtension(input)) return IngestVideo(input, dir, opt);
   }
   std::vector<std::string> files;
-  if (fs::is_directory(input)) {
+  if (fs::is_directory(input) && opt.CameraGrouping() == IngestOptions::Grouping::kPerFolder) {
+    // One camera per subfolder (a rig's cameras, or two photographers' folders).
+    for (const auto& e : fs::recursive_directory_iterator(input))
+      if (e.is_regular_file()) files.push_back(e.path().string());
+  } else if (fs::is_directory(input)) {
     for (const auto& e : fs::directory_iterator(input))
       if (e.is_regular_file()) files.push_back(e.path().string());
   } else {
@@ -134,6 +177,7 @@ IngestReport RunIngest(const std::string& input, const std::string& dir, const I
       f.height = swap ? h.width : h.height;
       f.focal_mm = h.focal_mm;
       f.focal_35mm = h.focal_35mm;
+      f.exif_camera = h.camera_make.empty() && h.camera_model.empty() ? "" : h.camera_make + " " + h.camera_model;
       frames.push_back(f);
       sources.push_back(path);
     } catch (const Error& e) {
@@ -142,12 +186,20 @@ IngestReport RunIngest(const std::string& input, const std::string& dir, const I
     if (opt.max_frames > 0 && int(frames.size()) >= opt.max_frames) break;
   }
   CheckResolutions(frames, opt, rep.problems);
+  {
+    // Frames are known by their file names (outputs, --gt, --intrinsics rig files): one name, one image.
+    std::set<std::string> seen;
+    for (size_t i = 0; i < frames.size(); ++i)
+      if (!seen.insert(frames[i].name).second)
+        Fail(sources[i], "has the same file name as another input image", "rename one of them (frames are known by their file names)");
+  }
   if (!rep.problems.empty() && !opt.skip_bad) {
     std::string msg = rep.problems.front();
     if (rep.problems.size() > 1) msg += " (and " + std::to_string(rep.problems.size() - 1) + " more problems; pass --skip-bad to skip bad files)";
     throw Error(msg);
   }
   Progress prog("ingest", int(frames.size()));
+  CameraGroups camera_ids(opt.CameraGrouping(), input);
   nlohmann::json out = nlohmann::json::array();
   int kept = 0;
   for (size_t i = 0; i < frames.size(); ++i) {
@@ -163,11 +215,12 @@ IngestReport RunIngest(const std::string& input, const std::string& dir, const I
       rep.problems.push_back(e.what());
       continue;
     }
-    if (!opt.PerFrameCamera() && kept > 0 && (f.width != out[0]["width"].get<int>() || f.height != out[0]["height"].get<int>())) {
+    if (opt.CameraGrouping() == IngestOptions::Grouping::kSingle && kept > 0 &&
+        (f.width != out[0]["width"].get<int>() || f.height != out[0]["height"].get<int>())) {
       rep.problems.push_back(f.name + ": resolution differs; skipped");
       continue;
     }
-    f.camera_id = opt.PerFrameCamera() ? kept : 0;
+    f.camera_id = camera_ids.IdOf(f, sources[i], kept);
     SaveFrame(dir, kept, f);
     out.push_back(FrameJson(f, kept, sources[i]));
     ++kept;

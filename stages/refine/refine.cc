@@ -75,7 +75,6 @@ RefineReport RefinePrediction(const std::vector<Frame>& frames, Prediction& pred
   MatchingOptions mo;
   mo.ratio = opt.ratio;
   mo.guided_max_inliers = 0;
-  const auto verified = MatchAndVerify(feats, pairs, K, true, mo);
   SfmReconstruction r;
   r.images.resize(reg.size());
   r.keypoints.resize(reg.size());
@@ -83,13 +82,25 @@ RefineReport RefinePrediction(const std::vector<Frame>& frames, Prediction& pred
   for (size_t k = 0; k < reg.size(); ++k) {
     const auto& f = pred.frames[reg[k]];
     const Intrinsics& in = full[reg[k]];
-    if (!shared || k == 0) r.cameras.push_back({0.5 * (in.fx + in.fy), in.cx, in.cy});
+    if (!shared || k == 0) {
+      SfmCamera c;
+      c.f = 0.5 * (in.fx + in.fy);
+      c.cx = in.cx;
+      c.cy = in.cy;
+      c.model = in.distortion;  // the lens is kept as the core gave it
+      c.lens = in.Lens();
+      r.cameras.push_back(c);
+    }
     r.images[k].camera = shared ? 0 : int(k);
     r.images[k].registered = true;
     r.images[k].q = Eigen::Quaterniond(f.pose.RotationWorldToCamera());
     r.images[k].t = f.pose.TranslationWorldToCamera() * s;
     r.keypoints[k] = feats[k].keypoints;
   }
+  r.UpdateUndistorted();
+  std::vector<int> cam_of(reg.size());
+  for (size_t k = 0; k < reg.size(); ++k) cam_of[k] = r.images[k].camera;
+  const auto verified = MatchAndVerify(PinholeFeatures(feats, r.cameras, cam_of), pairs, K, true, mo);
   BuildTracks(r, verified);
   // Points initialised from the pointmaps: the median of the elements' back-projections.
   for (auto& tr : r.tracks) {
@@ -103,7 +114,7 @@ RefineReport RefinePrediction(const std::vector<Frame>& frames, Prediction& pred
       const cv::Vec3f p = f.points.at<cv::Vec3f>(v, u);
       if (!ValidPoint(p) || !(f.confidence.at<float>(v, u) > 0)) continue;
       // Depth along the keypoint's own ray: keeps the observation exact in its frame.
-      const Eigen::Vector3d ray = full[reg[e.frame]].Unproject(kp.x(), kp.y());
+      const Eigen::Vector3d ray = full[reg[e.frame]].UnprojectWithLens(kp.x(), kp.y());
       const Eigen::Vector3d xc = ray * (p[2] * s);
       const Eigen::Vector3d xw = r.images[e.frame].q.conjugate() * (xc - r.images[e.frame].t);
       X.push_back(xw);

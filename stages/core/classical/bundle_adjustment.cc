@@ -4,9 +4,12 @@
 #include <ceres/rotation.h>
 
 #include <cmath>
+#include <memory>
 
 namespace dage {
 namespace {
+
+constexpr int kCameraParams = 7;  // f, cx, cy, k1, k2, p1, p2
 
 struct ReprojectionCost {
   ReprojectionCost(double u, double v) : u(u), v(v) {}
@@ -15,8 +18,10 @@ struct ReprojectionCost {
     T p[3];
     ceres::QuaternionRotatePoint(q, X, p);  // q stored w, x, y, z
     p[0] += t[0]; p[1] += t[1]; p[2] += t[2];
-    res[0] = cam[0] * p[0] / p[2] + cam[1] - T(u);
-    res[1] = cam[0] * p[1] / p[2] + cam[2] - T(v);
+    T xd, yd;
+    DistortNormalized(cam + 3, p[0] / p[2], p[1] / p[2], &xd, &yd);  // cam: f, cx, cy, k1, k2, p1, p2
+    res[0] = cam[0] * xd + cam[1] - T(u);
+    res[1] = cam[0] * yd + cam[2] - T(v);
     return true;
   }
   double u, v;
@@ -59,13 +64,16 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   const int ni = int(r.images.size());
   std::vector<std::array<double, 4>> qs(ni);
   std::vector<std::array<double, 3>> ts(ni);
-  std::vector<std::array<double, 3>> cams(r.cameras.size());
+  std::vector<std::array<double, kCameraParams>> cams(r.cameras.size());
   for (int i = 0; i < ni; ++i) {
     const auto& q = r.images[i].q;
     qs[i] = {q.w(), q.x(), q.y(), q.z()};
     ts[i] = {r.images[i].t.x(), r.images[i].t.y(), r.images[i].t.z()};
   }
-  for (size_t c = 0; c < cams.size(); ++c) cams[c] = {r.cameras[c].f, r.cameras[c].cx, r.cameras[c].cy};
+  for (size_t c = 0; c < cams.size(); ++c) {
+    const SfmCamera& k = r.cameras[c];
+    cams[c] = {k.f, k.cx, k.cy, k.lens[0], k.lens[1], k.lens[2], k.lens[3]};
+  }
   int fixed = opt.fixed_image;
   if (fixed < 0)
     for (int i = 0; i < ni && fixed < 0; ++i)
@@ -77,8 +85,8 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   ceres::Problem problem(po);
   ceres::HuberLoss loss(opt.huber_px);
   ceres::QuaternionManifold qman;
-  std::vector<int> pp_constant = {1, 2};
-  ceres::SubsetManifold focal_only(3, pp_constant);
+  // Per camera, the parameters held: those not refined and the lens terms its model lacks.
+  std::vector<std::unique_ptr<ceres::SubsetManifold>> camera_manifolds;
   std::vector<char> used_img(ni, 0), used_cam(cams.size(), 0);
   for (auto& tr : r.tracks) {
     if (!tr.triangulated) continue;
@@ -88,7 +96,7 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
     if (!any_variable) continue;
     for (const auto& o : tr.observations) {
       const Eigen::Vector2d& p = r.keypoints[o.frame][o.keypoint];
-      auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 3, 4, 3, 3>(new ReprojectionCost(p.x(), p.y()));
+      auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, kCameraParams, 4, 3, 3>(new ReprojectionCost(p.x(), p.y()));
       const int c = r.images[o.frame].camera;
       problem.AddResidualBlock(cost, &loss, cams[c].data(), qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
       used_img[o.frame] = 1;
@@ -108,17 +116,26 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   }
   for (size_t c = 0; c < cams.size(); ++c) {
     if (!used_cam[c]) continue;
-    if (!opt.refine_focal && !opt.refine_principal_point) problem.SetParameterBlockConstant(cams[c].data());
-    else if (!opt.refine_principal_point) problem.SetManifold(cams[c].data(), &focal_only);
+    std::vector<int> held;
+    if (!opt.refine_focal) held.push_back(0);
+    if (!opt.refine_principal_point) held.insert(held.end(), {1, 2});
+    const int free_lens = opt.refine_lens ? LensParameterCount(r.cameras[c].model) : 0;
+    for (int k = free_lens; k < 4; ++k) held.push_back(3 + k);
+    if (int(held.size()) == kCameraParams) {
+      problem.SetParameterBlockConstant(cams[c].data());
+    } else if (!held.empty()) {
+      camera_manifolds.push_back(std::make_unique<ceres::SubsetManifold>(kCameraParams, held));
+      problem.SetManifold(cams[c].data(), camera_manifolds.back().get());
+    }
     if (opt.refine_principal_point && opt.principal_point_prior_px > 0)
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PrincipalPointPrior, 2, 3>(
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PrincipalPointPrior, 2, kCameraParams>(
                                    new PrincipalPointPrior(cams[c][1], cams[c][2], opt.principal_point_prior_px)),
                                nullptr, cams[c].data());
   }
   ceres::Solver::Options so;
   so.linear_solver_type = r.NumRegistered() <= 100 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
   // Only points free: the normal equations are block-diagonal (no camera block to keep for Schur).
-  if (opt.fix_poses && !opt.refine_focal && !opt.refine_principal_point) so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+  if (opt.fix_poses && !opt.refine_focal && !opt.refine_principal_point && !opt.refine_lens) so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
   so.max_num_iterations = opt.max_iterations;
   so.num_threads = opt.num_threads;
   so.function_tolerance = 1e-7;
@@ -135,7 +152,9 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
     r.cameras[c].f = cams[c][0];
     r.cameras[c].cx = cams[c][1];
     r.cameras[c].cy = cams[c][2];
+    for (int k = 0; k < 4; ++k) r.cameras[c].lens[k] = cams[c][3 + k];
   }
+  r.UpdateUndistorted();
   rep.final_rmse_px = Rmse(r, nullptr);
   return rep;
 }

@@ -1,5 +1,6 @@
 // Ceres bundle adjustment of an SfmReconstruction: poses (quaternion manifold), 3D points and,
-// by option, the shared focal and principal point; Huber loss on pixel residuals.
+// by option, the shared focal, principal point and lens coefficients; Huber loss on pixel
+// residuals of the keypoints as measured (through the lens).
 #pragma once
 #include <set>
 
@@ -12,6 +13,7 @@ struct BundleOptions {
   double huber_px = 1.0;              // Huber loss scale, pixels
   bool refine_focal = true;
   bool refine_principal_point = false;
+  bool refine_lens = false;           // the lens coefficients the camera's model has
   double principal_point_prior_px = 0;  // > 0: sigma (px) of a prior holding cx, cy near their starting values
   int fixed_image = -1;               // pose held constant (gauge); -1: the first registered
   std::set<int> variable_images;      // non-empty: only these poses move (local BA)

@@ -17,8 +17,49 @@
 #include "stages/core/classical/model_guided_matching.h"
 #include "stages/core/classical/depth_prior.h"
 #include "stages/core/classical/patch_match.h"
+#include "scene/undistortion.h"
 
 namespace dage {
+namespace {
+
+// The lens model a camera without known intrinsics starts with (--camera-model).
+DistortionModel LensModelOption(const std::string& name) {
+  try {
+    return DistortionModelFromColmapName(name);
+  } catch (const std::invalid_argument&) {
+    Fail("--camera-model", "unknown camera model '" + name + "'", "use SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
+  }
+}
+
+// PatchMatch on the pinhole images when a lens bends them by more than a tenth of a pixel (as
+// COLMAP's dense pipeline runs on undistorted images), the maps then moved back onto the frames'
+// own pixel grid, so the output contract (maps aligned with the input images) holds either way.
+void RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred, std::vector<cv::Mat> priors) {
+  const int n = int(frames.size());
+  std::vector<Intrinsics> lens(n);
+  double largest = 0;
+  for (int i = 0; i < n; ++i) {
+    lens[i] = pred.frames[i].intrinsics;
+    if (pred.frames[i].registered) largest = std::max(largest, MaxLensDisplacementPx(lens[i]));
+  }
+  if (largest <= 0.1) {
+    RunPatchMatch(frames, opt, pred, priors);
+    return;
+  }
+  std::vector<Frame> pinhole(frames.begin(), frames.end());
+  for (int i = 0; i < n; ++i) {
+    if (!pred.frames[i].registered) continue;
+    pinhole[i].image = UndistortImage(frames[i].image, lens[i], cv::INTER_LINEAR);
+    if (i < int(priors.size()) && !priors[i].empty()) priors[i] = UndistortImage(priors[i], lens[i], cv::INTER_NEAREST);
+    pred.frames[i].intrinsics = lens[i].Pinhole();
+  }
+  spdlog::info("mvs: stereo on undistorted images (the lens moves pixels by up to {:.1f} px)", largest);
+  RunPatchMatch(pinhole, opt, pred, priors);
+  for (int i = 0; i < n; ++i)
+    if (pred.frames[i].registered) MapsThroughLens(pred.frames[i], lens[i]);
+}
+
+}  // namespace
 
 Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                             ClassicalReport* report, const std::vector<Pose>* known_poses) {
@@ -42,13 +83,15 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   if (textured < 2) Fail("", "fewer than 2 frames have enough texture for features (" + std::to_string(textured) + " of " + std::to_string(n) + ")",
                          "give textured, focused photos");
 
-  // Cameras: one shared camera unless per-frame; focal from the given intrinsics, EXIF, or a
+  // Cameras: one per ingest camera id (image size and EXIF camera by default); focal from the given intrinsics, EXIF, or a
   // default that is then self-calibrated from the fundamental matrices.
   std::vector<SfmCamera> cams;
   std::vector<int> cam_of(n, 0);
   bool focal_known = false;
+  const DistortionModel lens_model = LensModelOption(opt.camera_model);
   auto make_cam = [&](const Frame& f) {
     SfmCamera c;
+    c.model = lens_model;
     c.cx = (f.width - 1) / 2.0;
     c.cy = (f.height - 1) / 2.0;
     c.f = opt.default_focal_factor * std::max(f.width, f.height);
@@ -56,10 +99,11 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   };
   const bool per_frame_camera = FramesHaveSeveralCameras(frames);
   if (known_intrinsics && known_intrinsics->shared && per_frame_camera)
-    Fail("--intrinsics", "gives one fixed camera, but the frames have several (--camera per-frame)", "give a rig file with one line per image");
+    Fail("--intrinsics", "gives one fixed camera, but the frames have several (other image sizes or EXIF cameras, or --camera per-image)",
+         "give a rig file with one line per image, or --camera single");
   if (known_intrinsics) {
     // One camera per distinct intrinsics (a rig file naming the same values twice shares one).
-    std::map<std::array<double, 3>, int> index_of;
+    std::map<std::array<double, 7>, int> index_of;
     for (int i = 0; i < n; ++i) {
       const auto in = known_intrinsics->For(frames[i].name, frames[i].width, frames[i].height);
       if (!in) Fail(frames[i].name, "has no intrinsics in the given rig", "add a line for it to the --intrinsics file");
@@ -67,7 +111,9 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
       c.f = 0.5 * (in->fx + in->fy);
       c.cx = in->cx;
       c.cy = in->cy;
-      const std::array<double, 3> key{c.f, c.cx, c.cy};
+      c.model = in->distortion;
+      c.lens = in->Lens();
+      const std::array<double, 7> key{c.f, c.cx, c.cy, c.lens[0], c.lens[1], c.lens[2], c.lens[3]};
       const auto it = index_of.find(key);
       if (it != index_of.end()) {
         cam_of[i] = it->second;
@@ -103,8 +149,13 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   std::vector<Eigen::Matrix3d> K(n);
   for (int i = 0; i < n; ++i) K[i] = cams[cam_of[i]].K();
   const auto t_feat = std::chrono::steady_clock::now();
-  const auto pairs_to_match = SelectPairs(feats, opt.matching);
-  auto verified = MatchAndVerify(feats, pairs_to_match, K, focal_known, opt.matching);
+  // A video's frames are ordered in time (sequential matching); photos are not (retrieval).
+  bool video = true;
+  for (const auto& f : frames) video &= f.from_video;
+  const auto pairs_to_match = SelectPairs(feats, opt.matching, video);
+  bool lens_known = false;
+  for (const auto& c : cams) lens_known |= c.HasLens();
+  auto verified = MatchAndVerify(lens_known ? PinholeFeatures(feats, cams, cam_of) : feats, pairs_to_match, K, focal_known, opt.matching);
   spdlog::info("classical: {} of {} pairs verified", verified.size(), pairs_to_match.size());
   const double f_initial = cams[0].f;
   if (opt.self_calibrate && !focal_known && !per_frame_camera && !verified.empty()) {
@@ -119,9 +170,10 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   spdlog::info("classical: features {:.1f} s, matching {:.1f} s", std::chrono::duration<double>(t_feat - t0).count(),
                std::chrono::duration<double>(t_match - t_feat).count());
   MapperOptions mo = opt.mapper;
-  if (known_intrinsics) {
+  if (known_intrinsics && !opt.refine_intrinsics) {
     mo.refine_focal = false;
     mo.refine_principal_point = false;
+    mo.refine_lens = false;
   }
   std::vector<std::string> names;
   for (const auto& f : frames) names.push_back(f.name);
@@ -141,7 +193,9 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   if (opt.matching.model_guided && focal_known && IsExhaustive(opt.matching, n) && !known_poses && check.ok) {
     std::vector<cv::Size> sizes;
     for (const auto& f : frames) sizes.emplace_back(f.width, f.height);
-    std::vector<VerifiedPair> extra = ModelGuidedPairs(feats, sizes, rec, verified, opt.matching);
+    std::vector<ImageFeatures> pinhole = feats;
+    for (int i = 0; i < n; ++i) pinhole[i].keypoints = rec.undistorted[i];
+    std::vector<VerifiedPair> extra = ModelGuidedPairs(pinhole, sizes, rec, verified, opt.matching);
     if (!extra.empty()) {
       const int added = int(extra.size());
       std::vector<VerifiedPair> all = verified;
@@ -182,12 +236,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     fp.original_height = frames[i].height;
     fp.registered = rec.images[i].registered;
     if (!fp.registered) continue;
-    const SfmCamera& c = rec.CameraOf(i);
-    fp.intrinsics.width = frames[i].width;
-    fp.intrinsics.height = frames[i].height;
-    fp.intrinsics.fx = fp.intrinsics.fy = c.f;
-    fp.intrinsics.cx = c.cx;
-    fp.intrinsics.cy = c.cy;
+    fp.intrinsics = rec.CameraOf(i).ToIntrinsics(frames[i].width, frames[i].height);
     fp.pose = Pose::FromWorldToCamera(rec.images[i].q.toRotationMatrix(), rec.images[i].t);
   }
   // Sparse model with multi-view tracks, for export and refinement.
@@ -211,7 +260,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
   }
   if (opt.dense) {
     const std::vector<cv::Mat> priors = opt.mvs.depth_prior.empty() ? std::vector<cv::Mat>{} : LoadDepthPriors(opt.mvs.depth_prior, frames);
-    RunPatchMatch(frames, opt.mvs, pred, priors);
+    RunPatchMatchThroughLens(frames, opt.mvs, pred, priors);
   }
   const auto t2 = std::chrono::steady_clock::now();
   if (report) {
@@ -220,6 +269,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     for (int i : mrep.unregistered) report->unregistered.push_back(names[i]);
     report->focal_initial = f_initial;
     report->focal_final = rec.cameras[0].f;
+    for (const auto& c : rec.cameras) report->lens.push_back({c.lens[0], c.lens[1], c.lens[2], c.lens[3]});
     report->reprojection_rmse_px = mrep.final_rmse_px;
     report->points = mrep.points;
     report->mean_track_length = mrep.mean_track_length;

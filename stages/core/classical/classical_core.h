@@ -1,6 +1,7 @@
 // The classical (weights-free) core: SIFT, matching, incremental SfM with Ceres BA, then
 // multi-view PatchMatch stereo, filling the Prediction contract.
 #pragma once
+#include <array>
 #include <map>
 #include <string>
 #include <vector>
@@ -16,6 +17,7 @@ struct ClassicalReport {
   int registered = 0;
   std::vector<std::string> unregistered;
   double focal_initial = 0, focal_final = 0;
+  std::vector<std::array<double, 4>> lens;  // per camera: k1, k2, p1, p2 as estimated (or given)
   double reprojection_rmse_px = 0;
   int points = 0;
   double mean_track_length = 0;

@@ -191,8 +191,8 @@ bool TwoView(const SfmReconstruction& r, const VerifiedPair& p, InitCandidate* o
   const SfmCamera& cj = r.CameraOf(p.j);
   std::vector<cv::Point2d> a, b;
   for (auto [x, y] : p.matches) {
-    const auto& ka = r.keypoints[p.i][x];
-    const auto& kb = r.keypoints[p.j][y];
+    const auto& ka = r.undistorted[p.i][x];
+    const auto& kb = r.undistorted[p.j][y];
     a.emplace_back((ka.x() - ci.cx) / ci.f, (ka.y() - ci.cy) / ci.f);
     b.emplace_back((kb.x() - cj.cx) / cj.f, (kb.y() - cj.cy) / cj.f);
   }
@@ -251,8 +251,8 @@ bool RegisterFromPair(SfmReconstruction& r, int i, const std::vector<VerifiedPai
     std::vector<cv::Point2d> a, b;  // a: in j, b: in i
     for (auto [x, y] : tr.p->matches) {
       const int kj = tr.p->i == j ? x : y, ki = tr.p->i == j ? y : x;
-      const auto& pj = r.keypoints[j][kj];
-      const auto& pi = r.keypoints[i][ki];
+      const auto& pj = r.undistorted[j][kj];
+      const auto& pi = r.undistorted[i][ki];
       a.emplace_back((pj.x() - cj.cx) / cj.f, (pj.y() - cj.cy) / cj.f);
       b.emplace_back((pi.x() - ci.cx) / ci.f, (pi.y() - ci.cy) / ci.f);
     }
@@ -274,7 +274,7 @@ bool RegisterFromPair(SfmReconstruction& r, int i, const std::vector<VerifiedPai
       const int tk = r.images[i].kp_track[k];
       if (tk < 0 || !r.tracks[tk].triangulated) continue;
       const Eigen::Vector3d Xj = Rj * r.tracks[tk].X + r.images[j].t;
-      const Eigen::Vector2d& kp = r.keypoints[i][k];
+      const Eigen::Vector2d& kp = r.undistorted[i][k];
       const Eigen::Vector3d x((kp.x() - ci.cx) / ci.f, (kp.y() - ci.cy) / ci.f, 1.0);
       const Eigen::Vector3d xt = x.cross(trel), xr = x.cross(Rrel * Xj);
       if (xt.squaredNorm() < 1e-12) continue;
@@ -314,6 +314,7 @@ SfmReconstruction StartReconstruction(const std::vector<ImageFeatures>& feats, c
     r.images[i].camera = camera_of_image[i];
     r.keypoints[i] = feats[i].keypoints;
   }
+  r.UpdateUndistorted();
   BuildTracks(r, pairs);
   spdlog::info("mapper: {} tracks from {} verified pairs", r.tracks.size(), pairs.size());
   if (pairs.empty()) Fail("", "no image pair could be matched (textureless, blurred or unrelated images?)", "give overlapping, textured photos");
@@ -390,7 +391,7 @@ void IncrementalMapper::InitializeFromBestPair() {
   spdlog::info("mapper: initial pair {} - {} ({} inliers, median angle {:.1f} deg)", names_[p.i], names_[p.j], best.inliers, best.median_angle_deg);
   Retriangulate(r_, opt_);
   bundle_.fixed_image = p.i;
-  BundleAdjust(r_, bundle_);
+  BundleAdjust(r_, Bundle());
   FilterObservations(r_, opt_);
 }
 
@@ -419,7 +420,7 @@ bool IncrementalMapper::RegisterImage(int i) {
     if (tk < 0 || !r_.tracks[tk].triangulated) continue;
     const auto& X = r_.tracks[tk].X;
     obj.emplace_back(X.x(), X.y(), X.z());
-    img.emplace_back(r_.keypoints[i][k].x(), r_.keypoints[i][k].y());
+    img.emplace_back(r_.undistorted[i][k].x(), r_.undistorted[i][k].y());
     kps.push_back(k);
   }
   const SfmCamera& cam = r_.CameraOf(i);
@@ -474,7 +475,7 @@ bool IncrementalMapper::RescueFromRelativePose() {
   }
   if (!rescued) return false;
   Retriangulate(r_, opt_);
-  BundleAdjust(r_, bundle_);
+  BundleAdjust(r_, Bundle());
   FilterObservations(r_, opt_);
   Retriangulate(r_, opt_);
   // A rescued image must end up supported by enough points, else it is taken out again.
@@ -503,7 +504,7 @@ void IncrementalMapper::TriangulateAndAdjust() {
   const int reg = r_.NumRegistered();
   if (reg <= 20 || since_global_ >= std::max(1, reg / 10)) {
     bundle_.max_iterations = reg <= 20 ? opt_.ba_max_iterations : 25;
-    BundleAdjust(r_, bundle_);
+    BundleAdjust(r_, Bundle());
     since_global_ = 0;
     // The model grew and moved: images that failed before (too few or inconsistent 2D-3D
     // correspondences, a loop not yet closed) are tried again, as COLMAP does. Bounded, since
@@ -528,7 +529,7 @@ BundleReport IncrementalMapper::FinalAdjust() {
     bundle_.principal_point_prior_px = 0;
     if (bundle_.refine_principal_point && !r_.cameras.empty())
       bundle_.principal_point_prior_px = opt_.principal_point_prior * 2.0 * std::max(r_.cameras[0].cx, r_.cameras[0].cy);
-    const BundleReport pp_rep = BundleAdjust(r_, bundle_);
+    const BundleReport pp_rep = BundleAdjust(r_, Bundle());
     if (bundle_.refine_principal_point) {
       spdlog::debug("mapper: principal point refinement: RMSE {:.4f} -> {:.4f} px, ({:.1f}, {:.1f}) -> ({:.1f}, {:.1f})", pp_rep.initial_rmse_px,
                     pp_rep.final_rmse_px, saved.cameras[0].cx, saved.cameras[0].cy, r_.cameras[0].cx, r_.cameras[0].cy);
@@ -543,15 +544,23 @@ BundleReport IncrementalMapper::FinalAdjust() {
         spdlog::info("mapper: refined principal point implausible; kept at the image centre");
         r_ = saved;
         bundle_.refine_principal_point = false;
-        BundleAdjust(r_, bundle_);
+        BundleAdjust(r_, Bundle());
       }
     }
     FilterObservations(r_, opt_);
     Retriangulate(r_, opt_);
   }
-  BundleReport final_rep = BundleAdjust(r_, bundle_);
+  BundleReport final_rep = BundleAdjust(r_, Bundle());
   FilterObservations(r_, opt_);
   return final_rep;
+}
+
+BundleOptions IncrementalMapper::Bundle() const {
+  // The lens stays at its start until enough views constrain it: on two or three views the
+  // distortion trades against the structure (COLMAP holds it the same way).
+  BundleOptions b = bundle_;
+  b.refine_lens = opt_.refine_lens && r_.NumRegistered() >= opt_.lens_min_images;
+  return b;
 }
 
 void IncrementalMapper::LogUnregistered() const {

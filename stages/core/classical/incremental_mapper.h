@@ -53,6 +53,8 @@ class IncrementalMapper {
   SfmReconstruction TakeReconstruction() { return std::move(r_); }
 
  private:
+  BundleOptions Bundle() const;  // bundle_ with the lens freed once enough images are registered
+
   SfmReconstruction r_;
   const std::vector<VerifiedPair>& pairs_;
   MapperOptions opt_;

@@ -14,6 +14,9 @@
 #include <set>
 #include <spdlog/spdlog.h>
 
+#include "base/error.h"
+#include "stages/core/classical/retrieval.h"
+
 namespace dage {
 namespace {
 
@@ -41,63 +44,52 @@ std::vector<std::pair<int, int>> MutualRatioMatches(cv::flann::Index& ia, cv::fl
 }
 }  // namespace
 
-std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& feats, const MatchingOptions& opt) {
+std::string MatchingModeFor(const MatchingOptions& opt, int n, bool sequential_input) {
+  if (opt.mode == "exhaustive" || opt.mode == "sequential" || opt.mode == "retrieval") return opt.mode;
+  if (opt.mode != "auto") Fail("--Matching.mode", "unknown matching mode '" + opt.mode + "'", "use auto, exhaustive, sequential or retrieval");
+  if (n <= opt.exhaustive_max_frames) return "exhaustive";
+  return sequential_input ? "sequential" : "retrieval";
+}
+
+std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& feats, const MatchingOptions& opt, bool sequential_input) {
   const int n = int(feats.size());
+  const std::string mode = MatchingModeFor(opt, n, sequential_input);
   std::set<std::pair<int, int>> pairs;
-  if (IsExhaustive(opt, n)) {
+  if (mode == "exhaustive") {
     for (int i = 0; i < n; ++i)
       for (int j = i + 1; j < n; ++j) pairs.insert({i, j});
     return {pairs.begin(), pairs.end()};
   }
-  for (int i = 0; i < n; ++i)
-    for (int j = i + 1; j <= std::min(n - 1, i + opt.sequential_window); ++j) pairs.insert({i, j});
-  if (opt.loop_candidates > 0 && n > 2) {
-    // Bag of visual words: a 256-word vocabulary from sampled descriptors, tf-idf vectors,
-    // cosine similarity; each frame gets its most similar frames outside the window.
-    cv::Mat sample;
+  const bool sequential = mode == "sequential";
+  if (sequential)
+    for (int i = 0; i < n; ++i)
+      for (int j = i + 1; j <= std::min(n - 1, i + opt.sequential_window); ++j) pairs.insert({i, j});
+  const int k = sequential ? opt.loop_candidates : opt.retrieval_neighbours;
+  if (k > 0 && n > 2) {
+    // A vocabulary tree over these images' descriptors; each image gets its most similar images
+    // (outside the window for a sequence: loop candidates).
+    const VocabularyTree tree = TrainVocabulary(feats, opt.vocabulary_branching, opt.vocabulary_depth, opt.vocabulary_sample, 1);
+    const int extra = sequential ? 2 * opt.sequential_window : 0;  // the window's own frames come back first
+    const auto similar = MostSimilarImages(feats, tree, k + extra);
     for (int i = 0; i < n; ++i) {
-      const cv::Mat& d = feats[i].descriptors;
-      const int step = std::max(1, d.rows / 400);
-      for (int r = 0; r < d.rows; r += step) sample.push_back(d.row(r));
-    }
-    const int words = std::min(256, std::max(2, sample.rows / 4));
-    cv::Mat labels, centres;
-    cv::setRNGSeed(1);
-    cv::kmeans(sample, words, labels, cv::TermCriteria(cv::TermCriteria::COUNT, 8, 0), 1, cv::KMEANS_PP_CENTERS, centres);
-    cvflann::seed_random(999u);
-    cv::flann::Index voc(centres, cv::flann::KDTreeIndexParams(2));
-    std::vector<std::vector<float>> tf(n, std::vector<float>(words, 0.f));
-    std::vector<float> df(words, 0.f);
-    for (int i = 0; i < n; ++i) {
-      if (feats[i].descriptors.empty()) continue;
-      cv::Mat idx, dist;
-      voc.knnSearch(feats[i].descriptors, idx, dist, 1, cv::flann::SearchParams(32));
-      for (int r = 0; r < idx.rows; ++r) tf[i][idx.at<int>(r, 0)] += 1.f;
-      for (int w = 0; w < words; ++w) df[w] += tf[i][w] > 0;
-    }
-    for (int i = 0; i < n; ++i) {
-      double norm = 0;
-      for (int w = 0; w < words; ++w) {
-        tf[i][w] *= std::log((n + 1.f) / (df[w] + 1.f));
-        norm += tf[i][w] * tf[i][w];
+      int taken = 0;
+      for (const auto& [j, score] : similar[i]) {
+        if (taken >= k) break;
+        if (sequential && std::abs(i - j) <= opt.sequential_window) continue;
+        pairs.insert({std::min(i, j), std::max(i, j)});
+        ++taken;
       }
-      norm = std::sqrt(std::max(norm, 1e-12));
-      for (auto& v : tf[i]) v = float(v / norm);
     }
-    for (int i = 0; i < n; ++i) {
-      std::vector<std::pair<float, int>> sim;
-      for (int j = 0; j < n; ++j) {
-        if (std::abs(i - j) <= opt.sequential_window) continue;
-        float s = 0;
-        for (int w = 0; w < words; ++w) s += tf[i][w] * tf[j][w];
-        sim.emplace_back(-s, j);
-      }
-      std::sort(sim.begin(), sim.end());
-      for (int k = 0; k < std::min<int>(opt.loop_candidates, sim.size()); ++k)
-        pairs.insert({std::min(i, sim[k].second), std::max(i, sim[k].second)});
-    }
+    spdlog::info("matching: {} mode, vocabulary of {} words, {} pairs ({} images, {} neighbours each)", mode, tree.NumWords(), pairs.size(), n, k);
   }
   return {pairs.begin(), pairs.end()};
+}
+
+std::vector<ImageFeatures> PinholeFeatures(const std::vector<ImageFeatures>& feats, const std::vector<SfmCamera>& cams, const std::vector<int>& cam_of) {
+  std::vector<ImageFeatures> out = feats;
+  for (size_t i = 0; i < feats.size(); ++i)
+    for (auto& kp : out[i].keypoints) kp = cams[cam_of[i]].Undistort(kp);
+  return out;
 }
 
 // Guided matching (as COLMAP's guided_matching): with the pair's epipolar geometry known, each

@@ -2,11 +2,13 @@
 // (five-point essential matrix when the focal is known, fundamental matrix otherwise).
 #pragma once
 #include <Eigen/Core>
+#include <string>
 #include <utility>
 #include <vector>
 
 #include "stages/core/classical/features.h"
 #include "stages/core/classical/options.h"
+#include "stages/core/classical/reconstruction.h"
 
 namespace dage {
 
@@ -23,11 +25,21 @@ struct VerifiedPair {
 std::vector<std::pair<int, int>> GuidedMatches(const ImageFeatures& fa, const ImageFeatures& fb, const Eigen::Matrix3d& F, double max_error_px,
                                                double ratio);
 
+// Features whose keypoints are where an ideal pinhole camera would see them (image i through
+// cams[cam_of[i]] with its lens removed): two-view geometry (essential and fundamental matrices,
+// epipolar lines) holds only there. Descriptors are shared, not copied.
+std::vector<ImageFeatures> PinholeFeatures(const std::vector<ImageFeatures>& feats, const std::vector<SfmCamera>& cams, const std::vector<int>& cam_of);
+
 // Whether n images are matched exhaustively (every pair) under these options.
 inline bool IsExhaustive(const MatchingOptions& opt, int n) { return opt.mode == "exhaustive" || (opt.mode == "auto" && n <= opt.exhaustive_max_frames); }
 
-// Candidate pairs: all pairs, or a sequential window plus bag-of-words loop candidates.
-std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& feats, const MatchingOptions& opt);
+// The pair selection the options choose for n images: exhaustive for small sets; "auto" takes a
+// window plus loop candidates for a video (sequential_input) and image retrieval otherwise (an
+// unordered collection: file names say nothing about overlap).
+std::string MatchingModeFor(const MatchingOptions& opt, int n, bool sequential_input);
+// Candidate pairs of that mode: all pairs; a sequential window plus each frame's most similar
+// frames outside it; or each image's most similar images (vocabulary tree), N k pairs at most.
+std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& feats, const MatchingOptions& opt, bool sequential_input = false);
 
 // Matches and verifies the given pairs. K[i] is used when focal_known (five-point), otherwise
 // the fundamental matrix is estimated. Runs in parallel over pairs.

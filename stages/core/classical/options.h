@@ -29,6 +29,10 @@ struct MatchingOptions {
   int exhaustive_max_frames = 40;
   int sequential_window = 8;
   int loop_candidates = 5;
+  int retrieval_neighbours = 20;
+  int vocabulary_branching = 10;
+  int vocabulary_depth = 4;
+  int vocabulary_sample = 200000;
   double ratio = 0.8;
   int min_matches = 20;
   int min_inliers = 20;
@@ -39,10 +43,14 @@ struct MatchingOptions {
   double model_guided_min_covisible = 0.2;
   double model_guided_max_angle_deg = 60;
   template <class V> void Visit(V&& v) {
-    DAGE_OPTION(mode, "auto|exhaustive|sequential", "Which image pairs are matched");
-    DAGE_OPTION(exhaustive_max_frames, "count", "auto: exhaustive up to this many frames, else sequential");
+    DAGE_OPTION(mode, "auto|exhaustive|sequential|retrieval", "Which image pairs are matched (auto: exhaustive for small sets, else sequential for a video and retrieval for images)");
+    DAGE_OPTION(exhaustive_max_frames, "count", "auto: exhaustive up to this many frames");
+    DAGE_OPTION(retrieval_neighbours, "count", "Retrieval: the most similar images each image is matched with (vocabulary tree)");
+    DAGE_OPTION(vocabulary_branching, "count", "Vocabulary tree: clusters per node");
+    DAGE_OPTION(vocabulary_depth, "count", "Vocabulary tree: levels (up to branching^depth words)");
+    DAGE_OPTION(vocabulary_sample, "count", "Vocabulary tree: descriptors sampled evenly from all images to train it");
     DAGE_OPTION(sequential_window, "frames", "Frames matched before and after each frame (sequential)");
-    DAGE_OPTION(loop_candidates, "count", "Extra most-similar frames (bag of words) per frame (sequential)");
+    DAGE_OPTION(loop_candidates, "count", "Extra most-similar frames (vocabulary tree) per frame outside the window (sequential)");
     DAGE_OPTION(ratio, "", "Lowe ratio test");
     DAGE_OPTION(min_matches, "count", "Putative matches needed to attempt verification");
     DAGE_OPTION(min_inliers, "count", "Verified inliers needed to keep a pair");
@@ -66,6 +74,8 @@ struct MapperOptions {
   double huber_px = 1.0;
   bool refine_focal = true;
   bool refine_principal_point = true;
+  bool refine_lens = true;
+  int lens_min_images = 5;
   int principal_point_min_images = 8;
   double principal_point_max_shift = 0.1;
   double principal_point_prior = 0.02;
@@ -83,6 +93,8 @@ struct MapperOptions {
     DAGE_OPTION(ba_max_iterations, "count", "Ceres iterations per global bundle adjustment");
     DAGE_OPTION(huber_px, "px", "Huber loss scale");
     DAGE_OPTION(refine_focal, "", "Refine the shared focal (off when intrinsics are given)");
+    DAGE_OPTION(refine_lens, "", "Refine the lens coefficients of the camera model (off when intrinsics are given)");
+    DAGE_OPTION(lens_min_images, "count", "Lens coefficients held at their start until this many images are registered");
     DAGE_OPTION(refine_principal_point, "", "Refine cx, cy in the last bundle adjustment (focal not given)");
     DAGE_OPTION(principal_point_min_images, "count", "Principal point refined only with at least this many registered images");
     DAGE_OPTION(principal_point_max_shift, "fraction", "Principal point reverted when it moves more than this fraction of the image");
@@ -159,11 +171,16 @@ struct ClassicalOptions {
   MapperOptions mapper;
   PatchMatchOptions mvs;
   double default_focal_factor = 1.2;
+  std::string camera_model = "SIMPLE_RADIAL";
+  bool refine_intrinsics = false;
   bool self_calibrate = false;
   bool dense = true;
   // The sections above are visited on their own (Features, Matching, Mapper, PatchMatch).
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(default_focal_factor, "", "Initial focal = factor * max(W, H) without EXIF");
+    DAGE_OPTION(camera_model, "SIMPLE_PINHOLE|PINHOLE|SIMPLE_RADIAL|RADIAL|OPENCV",
+                "Lens model of cameras without given intrinsics, as COLMAP's (one focal: fx = fy); its coefficients are estimated by bundle adjustment");
+    DAGE_OPTION(refine_intrinsics, "", "Given intrinsics (--intrinsics) are refined by bundle adjustment (focal, principal point, lens) instead of held");
     DAGE_OPTION(self_calibrate, "", "Initial focal from fundamental matrices (degenerate when optical axes meet)");
     DAGE_OPTION(dense, "", "Run PatchMatch stereo (false: sparse only)");
   }

@@ -10,7 +10,30 @@ Eigen::Vector2d ProjectPoint(const SfmReconstruction& r, int image, const Eigen:
   const SfmCamera& c = r.cameras[im.camera];
   const Eigen::Vector3d xc = im.q * X + im.t;
   if (z) *z = xc.z();
-  return {c.f * xc.x() / xc.z() + c.cx, c.f * xc.y() / xc.z() + c.cy};
+  return c.Project(xc);
+}
+
+Intrinsics SfmCamera::ToIntrinsics(int w, int h) const {
+  Intrinsics in = Intrinsics::FromFocal(w, h, f);
+  in.cx = cx;
+  in.cy = cy;
+  in.distortion = model;
+  const size_t count[] = {0, 1, 2, 4};
+  in.distortion_params.assign(lens.begin(), lens.begin() + count[int(model)]);
+  return in;
+}
+
+void SfmReconstruction::UpdateUndistorted() {
+  undistorted.resize(keypoints.size());
+  for (size_t i = 0; i < keypoints.size(); ++i) {
+    const SfmCamera& c = cameras[images[i].camera];
+    if (!c.HasLens()) {
+      undistorted[i] = keypoints[i];
+      continue;
+    }
+    undistorted[i].resize(keypoints[i].size());
+    for (size_t k = 0; k < keypoints[i].size(); ++k) undistorted[i][k] = c.Undistort(keypoints[i][k]);
+  }
 }
 
 bool TriangulateDlt(const SfmReconstruction& r, const std::vector<TrackElement>& obs, Eigen::Vector3d* X) {
@@ -19,7 +42,7 @@ bool TriangulateDlt(const SfmReconstruction& r, const std::vector<TrackElement>&
   for (size_t k = 0; k < obs.size(); ++k) {
     const SfmImage& im = r.images[obs[k].frame];
     const SfmCamera& c = r.cameras[im.camera];
-    const Eigen::Vector2d& p = r.keypoints[obs[k].frame][obs[k].keypoint];
+    const Eigen::Vector2d& p = r.undistorted[obs[k].frame][obs[k].keypoint];
     // Normalised image coordinates keep the system well conditioned.
     const double x = (p.x() - c.cx) / c.f, y = (p.y() - c.cy) / c.f;
     Eigen::Matrix<double, 3, 4> P;
