@@ -18,10 +18,14 @@ struct ReprojectionCost {
     T p[3];
     ceres::QuaternionRotatePoint(q, X, p);  // q stored w, x, y, z
     p[0] += t[0]; p[1] += t[1]; p[2] += t[2];
+    // cam: f, cx, cy, k1, k2, p1, p2. The pinhole projection plus the lens' displacement: with
+    // no lens the displacement and its derivatives are exact zeros, so the residuals are bit for
+    // bit those of the pinhole model (results do not move for cameras without a lens).
+    const T xn = p[0] / p[2], yn = p[1] / p[2];
     T xd, yd;
-    DistortNormalized(cam + 3, p[0] / p[2], p[1] / p[2], &xd, &yd);  // cam: f, cx, cy, k1, k2, p1, p2
-    res[0] = cam[0] * xd + cam[1] - T(u);
-    res[1] = cam[0] * yd + cam[2] - T(v);
+    DistortNormalized(cam + 3, xn, yn, &xd, &yd);
+    res[0] = cam[0] * p[0] / p[2] + cam[1] - T(u) + cam[0] * (xd - xn);
+    res[1] = cam[0] * p[1] / p[2] + cam[2] - T(v) + cam[0] * (yd - yn);
     return true;
   }
   double u, v;

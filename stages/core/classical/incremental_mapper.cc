@@ -550,16 +550,41 @@ BundleReport IncrementalMapper::FinalAdjust() {
     FilterObservations(r_, opt_);
     Retriangulate(r_, opt_);
   }
+  DropUnsupportedLens();
   BundleReport final_rep = BundleAdjust(r_, Bundle());
   FilterObservations(r_, opt_);
   return final_rep;
+}
+
+void IncrementalMapper::DropUnsupportedLens() {
+  bool any = false;
+  for (const auto& c : r_.cameras) any |= c.HasLens();
+  if (!any || lens_held_) return;
+  // The lens is kept only when the observations ask for it: the same model adjusted without it
+  // must fit clearly worse. Where the views do not pin the distortion down (a small object in
+  // the middle of the frames), k1 trades against the focal and the structure at no gain in
+  // reprojection error (templeSparseRing: k1 -0.53, focal +4 %, RMSE equal to 1e-4).
+  SfmReconstruction lensless = r_;
+  for (auto& c : lensless.cameras) c.lens = {0, 0, 0, 0};
+  lensless.UpdateUndistorted();
+  BundleOptions held = Bundle();
+  held.refine_lens = false;
+  const BundleReport without = BundleAdjust(lensless, held);
+  const BundleReport with = BundleAdjust(r_, Bundle());
+  const bool keep = with.final_rmse_px < (1.0 - opt_.lens_min_rmse_gain) * without.final_rmse_px;
+  spdlog::info("mapper: lens {}: reprojection RMSE {:.4f} px with it, {:.4f} px without", keep ? "kept" : "dropped (not supported by the views)",
+               with.final_rmse_px, without.final_rmse_px);
+  if (!keep) {
+    r_ = std::move(lensless);
+    lens_held_ = true;
+  }
 }
 
 BundleOptions IncrementalMapper::Bundle() const {
   // The lens stays at its start until enough views constrain it: on two or three views the
   // distortion trades against the structure (COLMAP holds it the same way).
   BundleOptions b = bundle_;
-  b.refine_lens = opt_.refine_lens && r_.NumRegistered() >= opt_.lens_min_images;
+  b.refine_lens = opt_.refine_lens && !lens_held_ && r_.NumRegistered() >= opt_.lens_min_images;
   return b;
 }
 

@@ -54,6 +54,7 @@ class IncrementalMapper {
 
  private:
   BundleOptions Bundle() const;  // bundle_ with the lens freed once enough images are registered
+  void DropUnsupportedLens();    // back to no lens when it does not lower the reprojection error
 
   SfmReconstruction r_;
   const std::vector<VerifiedPair>& pairs_;
@@ -62,7 +63,8 @@ class IncrementalMapper {
   int n_ = 0;
   std::vector<int> failures_;
   int since_global_ = 0;
-  int retries_left_ = 0;  // how often failed images may still be retried after a global adjustment
+  int retries_left_ = 0;
+  bool lens_held_ = false;  // the lens was dropped: it stays at zero  // how often failed images may still be retried after a global adjustment
   BundleOptions bundle_;
 };
 

@@ -76,6 +76,7 @@ struct MapperOptions {
   bool refine_principal_point = true;
   bool refine_lens = true;
   int lens_min_images = 5;
+  double lens_min_rmse_gain = 0.01;
   int principal_point_min_images = 8;
   double principal_point_max_shift = 0.1;
   double principal_point_prior = 0.02;
@@ -95,6 +96,7 @@ struct MapperOptions {
     DAGE_OPTION(refine_focal, "", "Refine the shared focal (off when intrinsics are given)");
     DAGE_OPTION(refine_lens, "", "Refine the lens coefficients of the camera model (off when intrinsics are given)");
     DAGE_OPTION(lens_min_images, "count", "Lens coefficients held at their start until this many images are registered");
+    DAGE_OPTION(lens_min_rmse_gain, "fraction", "The estimated lens is kept only when it lowers the final reprojection RMSE by this share against the same model without it");
     DAGE_OPTION(refine_principal_point, "", "Refine cx, cy in the last bundle adjustment (focal not given)");
     DAGE_OPTION(principal_point_min_images, "count", "Principal point refined only with at least this many registered images");
     DAGE_OPTION(principal_point_max_shift, "fraction", "Principal point reverted when it moves more than this fraction of the image");

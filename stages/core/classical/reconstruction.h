@@ -23,6 +23,7 @@ struct SfmCamera {
   bool HasLens() const { return lens[0] != 0 || lens[1] != 0 || lens[2] != 0 || lens[3] != 0; }
   // Pixel of camera point xc through the lens.
   Eigen::Vector2d Project(const Eigen::Vector3d& xc) const {
+    if (!HasLens()) return {f * xc.x() / xc.z() + cx, f * xc.y() / xc.z() + cy};
     const Eigen::Vector2d d = DistortNormalized(lens, Eigen::Vector2d(xc.x() / xc.z(), xc.y() / xc.z()));
     return {f * d.x() + cx, f * d.y() + cy};
   }
