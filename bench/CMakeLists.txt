@@ -23,5 +23,5 @@ add_executable(matching_scale matching_scale.cc)
 target_link_libraries(matching_scale PRIVATE dage_core_classical dage_datasets spdlog::spdlog OpenMP::OpenMP_CXX)
 # A distorted, two-camera, shuffled collection made from DTU scan 37, against COLMAP 3.8.
 add_executable(lens_collection lens_collection.cc)
-target_link_libraries(lens_collection PRIVATE dage_core_classical dage_datasets dage_eval dage_formats dage_bench_colmap spdlog::spdlog)
+target_link_libraries(lens_collection PRIVATE dage_undistortion dage_core_classical dage_datasets dage_eval dage_formats dage_bench_colmap spdlog::spdlog)
 target_compile_definitions(lens_collection PRIVATE DAGE_BENCH_SHARED_DIR="${DAGE_SHARED_DIR}")

@@ -25,6 +25,7 @@
 #include "datasets/loaders.h"
 #include "export/colmap_model.h"
 #include "export/image_io.h"
+#include "scene/undistortion.h"
 #include "stages/core/classical/classical_core.h"
 #include "stages/eval/metrics.h"
 
@@ -67,21 +68,6 @@ Score ScorePoses(const std::vector<std::string>& names, const std::vector<Pose>&
   return s;
 }
 
-// The photo as seen through `lens` (an image of the pinhole camera lens.Pinhole()).
-cv::Mat ThroughLens(const cv::Mat& pinhole_image, const Intrinsics& lens) {
-  const Intrinsics pin = lens.Pinhole();
-  cv::Mat mx(lens.height, lens.width, CV_32F), my(lens.height, lens.width, CV_32F);
-  for (int y = 0; y < lens.height; ++y)
-    for (int x = 0; x < lens.width; ++x) {
-      const Eigen::Vector2d p = pin.Project(lens.UnprojectWithLens(x, y));
-      mx.at<float>(y, x) = float(p.x());
-      my.at<float>(y, x) = float(p.y());
-    }
-  cv::Mat out;
-  cv::remap(pinhole_image, out, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
-  return out;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -113,7 +99,7 @@ int main(int argc, char** argv) {
       lens.distortion_params = {second ? kLensB : kLensA};
       char name[32];
       std::snprintf(name, sizeof name, "P%04d.jpg", int((i * 7919 + 17) % 10000));
-      const cv::Mat distorted = ThroughLens(img, lens);
+      const cv::Mat distorted = ImageThroughLens(img, lens, cv::INTER_LINEAR);
       cv::imwrite(out + "/images/" + name, distorted, {cv::IMWRITE_JPEG_QUALITY, 95});
       truth_index[name] = int(i);
     }

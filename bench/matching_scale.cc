@@ -65,16 +65,7 @@ int main(int argc, char** argv) {
   std::printf("| images | mode | candidate pairs | verified pairs | select s | match+verify s | s per image |\n");
   std::printf("| ---: | --- | ---: | ---: | ---: | ---: | ---: |\n");
   for (int n : sizes) {
-    SyntheticOptions so;
-    so.num_frames = n;
-    so.width = 256;
-    so.height = 192;
-    so.focal = 210;
-    so.supersampling = 1;
-    so.trajectory = Trajectory::kHandheld;
-    so.orbit_arc_deg = 360;
-    so.handheld_jitter = 0.15;
-    const SyntheticScene sc = GenerateSyntheticScene(so);
+    const SyntheticScene sc = GenerateSyntheticScene(RoomWalk(n));
     std::vector<int> order(n);
     for (int i = 0; i < n; ++i) order[i] = i;
     std::mt19937 rng(5);

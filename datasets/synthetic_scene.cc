@@ -395,6 +395,20 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
   return sc;
 }
 
+SyntheticOptions RoomWalk(int num_frames) {
+  SyntheticOptions so;
+  so.num_frames = num_frames;
+  so.width = 256;
+  so.height = 192;
+  so.focal = 210;
+  so.supersampling = 1;
+  so.trajectory = Trajectory::kHandheld;
+  so.orbit_arc_deg = 360;
+  so.handheld_jitter = 0.15;
+  so.surface_sample_spacing = 0.25;
+  return so;
+}
+
 void WriteSyntheticScene(const SyntheticScene& sc, const std::string& dir) {
   fs::create_directories(dir + "/images");
   fs::create_directories(dir + "/depth");

@@ -69,6 +69,9 @@ struct SyntheticScene {
 };
 
 SyntheticScene GenerateSyntheticScene(const SyntheticOptions& options);
+// A handheld walk once around the whole room at 256x192: collections of hundreds of frames for
+// matching and retrieval (few surface samples: the scene's reference surface is not the point).
+SyntheticOptions RoomWalk(int num_frames);
 void WriteSyntheticScene(const SyntheticScene& scene, const std::string& dir);
 GroundTruth LoadSynthetic(const std::string& dir);
 Trajectory ParseTrajectory(const std::string& s);

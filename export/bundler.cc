@@ -33,9 +33,11 @@ void WriteBundler(const std::string& dir, const ColmapModel& m, const std::map<s
     const int k = int(index.size());
     index[id] = k;
     const auto& cam = m.cameras.at(im.camera_id);
-    const ColmapPinhole pin = ColmapPinholeOf(cam);
-    const double f = 0.5 * (pin.fx + pin.fy);
-    b << f << " 0 0\n";
+    // Bundler's lens is the radial part of COLMAP's (k1, k2 on normalised coordinates); it has
+    // no tangential terms and takes the principal point at the image centre.
+    const Intrinsics in = IntrinsicsOfColmapCamera(cam);
+    const LensCoefficients lens = in.Lens();
+    b << 0.5 * (in.fx + in.fy) << " " << lens[0] << " " << lens[1] << "\n";
     Eigen::Matrix3d R = Eigen::Quaterniond(im.qvec[0], im.qvec[1], im.qvec[2], im.qvec[3]).toRotationMatrix();
     Eigen::Vector3d t(im.tvec[0], im.tvec[1], im.tvec[2]);
     R.row(1) *= -1; R.row(2) *= -1; t(1) *= -1; t(2) *= -1;

@@ -68,6 +68,13 @@ ImageHeader ReadImageHeader(const std::string& path) {
     if (o != exif.end() && o->count() > 0) h.orientation = int(o->toLong(0));
     h.focal_mm = RationalTag(exif, "Exif.Photo.FocalLength");
     h.focal_35mm = RationalTag(exif, "Exif.Photo.FocalLengthIn35mmFilm");
+    // Sensor resolution: the focal in pixels when no 35 mm equivalent is given.
+    if (const auto res = RationalTag(exif, "Exif.Photo.FocalPlaneXResolution")) {
+      const auto u = exif.findKey(Exiv2::ExifKey("Exif.Photo.FocalPlaneResolutionUnit"));
+      const long unit = u != exif.end() && u->count() > 0 ? u->toLong(0) : 2;  // EXIF's default: inches
+      const double mm = unit == 2 ? 25.4 : unit == 3 ? 10.0 : unit == 4 ? 1.0 : unit == 5 ? 1e-3 : 0.0;
+      if (mm > 0) h.focal_plane_px_per_mm = *res / mm;
+    }
     for (auto [key, out] : {std::pair{"Exif.Image.Make", &h.camera_make}, std::pair{"Exif.Image.Model", &h.camera_model}}) {
       const auto it = exif.findKey(Exiv2::ExifKey(key));
       if (it != exif.end() && it->count() > 0) *out = it->toString();

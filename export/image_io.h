@@ -12,6 +12,7 @@ struct ImageHeader {
   int orientation = 1;                     // EXIF orientation tag (1 = upright)
   std::optional<double> focal_mm, focal_35mm;
   std::string camera_make, camera_model;   // EXIF Make and Model ("" when absent)
+  std::optional<double> focal_plane_px_per_mm;  // EXIF FocalPlaneXResolution in pixels per mm
 };
 
 // Reads only the header and EXIF (exiv2). Throws dage::Error naming the file when it is not a

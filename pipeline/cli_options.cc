@@ -53,6 +53,7 @@ const std::vector<OptionAlias>& OptionAliases() {
       {"--obj", "Mesh.obj", "true"},
       {"--format", "Export.formats", ""},
       {"--camera-model", "Classical.camera_model", ""},
+      {"--max-image-size", "Features.max_image_size", ""},
       {"--refine-intrinsics", "Classical.refine_intrinsics", "true"},
       {"--max-points", "Export.max_points", ""},
       {"--keep-single-view", "Export.keep_single_view", "true"},

@@ -17,9 +17,12 @@ struct Frame {
   std::optional<double> focal_35mm;        // EXIF FocalLengthIn35mmFilm
   std::string exif_camera;                 // EXIF Make and Model, "" when absent
   bool from_video = false;                 // a frame of a video (ordered in time), not a photo
-  // Focal length in pixels implied by EXIF (35 mm equivalent over a 36 mm wide frame), or 0.
+  std::optional<double> focal_plane_px_per_mm;  // EXIF FocalPlaneXResolution (sensor pixels per mm)
+  // Focal length in pixels implied by EXIF: the 35 mm equivalent over a 36 mm wide frame, else the
+  // focal in mm times the sensor's pixels per mm; 0 when EXIF has neither.
   double ExifFocalPixels() const {
     if (focal_35mm && *focal_35mm > 0) return *focal_35mm / 36.0 * std::max(width, height);
+    if (focal_mm && focal_plane_px_per_mm && *focal_mm > 0 && *focal_plane_px_per_mm > 0) return *focal_mm * *focal_plane_px_per_mm;
     return 0.0;
   }
 };

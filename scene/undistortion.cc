@@ -25,20 +25,34 @@ double MaxLensDisplacementPx(const Intrinsics& in) {
   return worst;
 }
 
-cv::Mat UndistortImage(const cv::Mat& image, const Intrinsics& lens_at_any_size, int interpolation) {
-  const Intrinsics lens = lens_at_any_size.At(image.cols, image.rows);
-  const Intrinsics pin = lens.Pinhole();
+namespace {
+
+// cv::remap's lookup for every pixel of a w x h image: where `from` pixel (x, y)'s ray lands in
+// `to`'s image.
+cv::Mat Remap(const cv::Mat& image, const Intrinsics& from, const Intrinsics& to, int interpolation) {
   cv::Mat map_x(image.size(), CV_32F), map_y(image.size(), CV_32F);
   for (int y = 0; y < image.rows; ++y)
     for (int x = 0; x < image.cols; ++x) {
-      // Each pinhole pixel looks up where its ray lands in the image through the lens.
-      const Eigen::Vector2d p = lens.ProjectWithLens(pin.Unproject(x, y));
+      const Eigen::Vector2d p = to.ProjectWithLens(from.UnprojectWithLens(x, y));
       map_x.at<float>(y, x) = float(p.x());
       map_y.at<float>(y, x) = float(p.y());
     }
   cv::Mat out;
   cv::remap(image, out, map_x, map_y, interpolation, cv::BORDER_CONSTANT, cv::Scalar::all(0));
   return out;
+}
+
+}  // namespace
+
+cv::Mat UndistortImage(const cv::Mat& image, const Intrinsics& lens_at_any_size, int interpolation) {
+  // Each pinhole pixel looks up where its ray lands in the image through the lens.
+  const Intrinsics lens = lens_at_any_size.At(image.cols, image.rows);
+  return Remap(image, lens.Pinhole(), lens, interpolation);
+}
+
+cv::Mat ImageThroughLens(const cv::Mat& pinhole_image, const Intrinsics& lens_at_any_size, int interpolation) {
+  const Intrinsics lens = lens_at_any_size.At(pinhole_image.cols, pinhole_image.rows);
+  return Remap(pinhole_image, lens, lens.Pinhole(), interpolation);
 }
 
 void MapsThroughLens(FramePrediction& frame, const Intrinsics& lens_at_any_size) {

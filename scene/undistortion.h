@@ -18,6 +18,10 @@ double MaxLensDisplacementPx(const Intrinsics& in);
 // interpolation: cv::INTER_LINEAR for photos, cv::INTER_NEAREST for depth and other maps.
 cv::Mat UndistortImage(const cv::Mat& image, const Intrinsics& lens, int interpolation);
 
+// The reverse: the image the camera would take through `lens`, from its pinhole image (lens
+// distortion applied to an undistorted photo; test collections with a known lens).
+cv::Mat ImageThroughLens(const cv::Mat& pinhole_image, const Intrinsics& lens, int interpolation);
+
 // The reverse for a prediction's maps: points and confidence computed on the pinhole grid are
 // moved onto the grid of the image through the lens (nearest pixel, so every value stays one
 // the core computed); intrinsics become `lens` at the maps' resolution.

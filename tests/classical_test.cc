@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <set>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -102,6 +103,46 @@ double MeanKeypointBias(const cv::Mat& rgb, int max_image_size) {
   }
   EXPECT_GT(n, 200) << "too few flip matches to measure the bias";
   return n ? sum / n : 1e9;
+}
+
+TEST(ClassicalMatching, RingPairsCloseTheSeam) {
+  std::vector<ImageFeatures> feats(12);
+  MatchingOptions mo;
+  mo.mode = "ring";
+  mo.sequential_window = 2;
+  const auto pairs = SelectPairs(feats, mo);
+  EXPECT_EQ(pairs.size(), 24u);  // each of 12 views with 2 on either side, every pair once
+  const std::set<std::pair<int, int>> have(pairs.begin(), pairs.end());
+  EXPECT_TRUE(have.count({0, 11}) && have.count({10, 11}) && have.count({0, 10}) && have.count({1, 11}));
+  EXPECT_FALSE(have.count({0, 3}));
+}
+
+// An unordered collection: 60 frames of a walk around the room in shuffled order. Retrieval
+// (vocabulary tree, 10 neighbours) must choose pairs that really overlap, for every frame, at a
+// fraction of the exhaustive pairs.
+TEST(ClassicalMatching, RetrievalFindsOverlappingPairsInAShuffledCollection) {
+  const SyntheticOptions so = RoomWalk(60);
+  const SyntheticScene sc = GenerateSyntheticScene(so);
+  std::vector<int> order(so.num_frames);
+  for (int i = 0; i < so.num_frames; ++i) order[i] = (i * 37 + 5) % so.num_frames;
+  FeatureOptions fo;
+  fo.max_features = 2000;
+  std::vector<ImageFeatures> feats(so.num_frames);
+  for (int i = 0; i < so.num_frames; ++i) feats[i] = ExtractFeatures(sc.images[order[i]], fo);
+  MatchingOptions mo;
+  mo.retrieval_neighbours = 10;
+  ASSERT_EQ(MatchingModeFor(mo, so.num_frames, false), "retrieval");
+  EXPECT_EQ(MatchingModeFor(mo, so.num_frames, true), "sequential");  // a video's frames are ordered
+  const auto pairs = SelectPairs(feats, mo, false);
+  const auto verified = MatchAndVerify(feats, pairs, std::vector<Eigen::Matrix3d>(so.num_frames, sc.intrinsics.K()), true, mo);
+  std::vector<int> degree(so.num_frames, 0);
+  for (const auto& v : verified) ++degree[v.i], ++degree[v.j];
+  const int isolated = int(std::count(degree.begin(), degree.end(), 0));
+  std::printf("[ retrieval ] %zu candidate pairs of %d, %zu verified, %d frames without a verified pair\n", pairs.size(),
+              so.num_frames * (so.num_frames - 1) / 2, verified.size(), isolated);
+  EXPECT_LE(pairs.size(), size_t(so.num_frames * mo.retrieval_neighbours));
+  EXPECT_GE(double(verified.size()) / pairs.size(), 0.8);
+  EXPECT_EQ(isolated, 0);
 }
 
 TEST(ClassicalFeatures, KeypointPositionsHaveNoSystematicOffset) {

@@ -85,6 +85,34 @@ TEST(Ingest, ExifOrientationAndFocal) {
   EXPECT_NEAR(frames[0].ExifFocalPixels(), 28.0 / 36.0 * 80, 1e-9);
 }
 
+// EXIF make and model part the cameras (two phones' photos of one size get two cameras), and
+// without a 35 mm equivalent the focal in pixels comes from the sensor's resolution.
+TEST(Ingest, ExifCameraAndSensorResolution) {
+  test::TempDir in("ingest-in"), out("ingest-out");
+  const char* models[] = {"PhoneA", "PhoneB", "PhoneA"};
+  for (int i = 0; i < 3; ++i) {
+    const std::string p = in / ("p" + std::to_string(i) + ".jpg");
+    cv::imwrite(p, Pattern(80, 60));
+    auto img = Exiv2::ImageFactory::open(p);
+    img->readMetadata();
+    Exiv2::ExifData& exif = img->exifData();
+    exif["Exif.Image.Make"] = "Maker";
+    exif["Exif.Image.Model"] = models[i];
+    exif["Exif.Photo.FocalLength"] = Exiv2::Rational(4, 1);
+    exif["Exif.Photo.FocalPlaneXResolution"] = Exiv2::Rational(200, 1);  // pixels per cm
+    exif["Exif.Photo.FocalPlaneResolutionUnit"] = uint16_t(3);
+    img->setExifData(exif);
+    img->writeMetadata();
+  }
+  RunIngest(in.path(), out / "frames", {});
+  const auto frames = LoadFrames(out / "frames", false);
+  ASSERT_EQ(frames.size(), 3u);
+  EXPECT_EQ(frames[0].exif_camera, "Maker PhoneA");
+  EXPECT_NE(frames[0].camera_id, frames[1].camera_id);
+  EXPECT_EQ(frames[0].camera_id, frames[2].camera_id);
+  EXPECT_NEAR(frames[0].ExifFocalPixels(), 4.0 * 20.0, 1e-9);  // 4 mm at 20 pixels per mm
+}
+
 TEST(Ingest, VideoWithFrameSampling) {
   test::TempDir in("ingest-in"), out("ingest-out");
   const std::string v = in / "clip.avi";
@@ -172,6 +200,35 @@ TEST(Ingest, OneCameraPerImageSizeByDefault) {
   EXPECT_NE(frames[0].camera_id, frames[2].camera_id);
   o.camera = "sideways";
   EXPECT_THROW(RunIngest(in.path(), each / "frames2", o), Error);
+}
+
+// Photos are not copied: the workspace refers to the originals by path and digest, and a photo
+// that changed or went away after ingest is refused by name. --Ingest.copy_images stores PNGs.
+TEST(Ingest, PhotosAreReferredToNotCopied) {
+  test::TempDir in("ingest-in"), out("ingest-out"), copied("ingest-copied");
+  cv::imwrite(in / "a.png", Pattern(64, 48));
+  cv::imwrite(in / "b.png", Pattern(64, 48));
+  ASSERT_EQ(RunIngest(in.path(), out / "frames", IngestOptions{}).frames, 2);
+  int pngs = 0;
+  for (const auto& e : fs::directory_iterator(out / "frames")) pngs += e.path().extension() == ".png";
+  EXPECT_EQ(pngs, 0);
+  auto frames = LoadFrames(out / "frames", true);
+  ASSERT_EQ(frames.size(), 2u);
+  EXPECT_EQ(frames[1].image.cols, 64);
+  cv::imwrite(in / "b.png", Pattern(64, 48));  // other random pixels
+  std::string e;
+  try {
+    LoadFrames(out / "frames", true);
+  } catch (const Error& err) {
+    e = err.what();
+  }
+  EXPECT_NE(e.find("b.png"), std::string::npos) << e;
+  EXPECT_NE(e.find("changed since ingest"), std::string::npos) << e;
+  IngestOptions o;
+  o.copy_images = true;
+  ASSERT_EQ(RunIngest(in.path(), copied / "frames", o).frames, 2);
+  fs::remove(in / "a.png");  // the copies stand on their own
+  EXPECT_EQ(LoadFrames(copied / "frames", true).size(), 2u);
 }
 
 TEST(Ingest, PerFolderGivesEachSubfolderACamera) {

@@ -14,6 +14,7 @@
 
 #include "base/progress.h"
 #include "base/atomic_file.h"
+#include "base/content_hash.h"
 #include "base/error.h"
 #include "export/image_io.h"
 #include "scene/json_utils.h"
@@ -43,6 +44,7 @@ nlohmann::json FrameJson(const Frame& f, int i, const std::string& source) {
   if (f.focal_mm) j["focal_mm"] = *f.focal_mm;
   if (f.focal_35mm) j["focal_35mm"] = *f.focal_35mm;
   if (!f.exif_camera.empty()) j["exif_camera"] = f.exif_camera;
+  if (f.focal_plane_px_per_mm) j["focal_plane_px_per_mm"] = *f.focal_plane_px_per_mm;
   return j;
 }
 
@@ -177,6 +179,7 @@ IngestReport RunIngest(const std::string& input, const std::string& dir, const I
       f.height = swap ? h.width : h.height;
       f.focal_mm = h.focal_mm;
       f.focal_35mm = h.focal_35mm;
+      f.focal_plane_px_per_mm = h.focal_plane_px_per_mm;
       f.exif_camera = h.camera_make.empty() && h.camera_model.empty() ? "" : h.camera_make + " " + h.camera_model;
       frames.push_back(f);
       sources.push_back(path);
@@ -221,8 +224,18 @@ IngestReport RunIngest(const std::string& input, const std::string& dir, const I
       continue;
     }
     f.camera_id = camera_ids.IdOf(f, sources[i], kept);
-    SaveFrame(dir, kept, f);
-    out.push_back(FrameJson(f, kept, sources[i]));
+    const std::string source = fs::absolute(sources[i]).lexically_normal().string();
+    if (opt.copy_images) {
+      SaveFrame(dir, kept, f);
+      out.push_back(FrameJson(f, kept, source));
+    } else {
+      // The workspace refers to the photo itself (a 300-photo 24 MP collection is not copied);
+      // its digest lets later stages refuse a file that changed since.
+      nlohmann::json j = FrameJson(f, kept, source);
+      j.erase("file");
+      j["digest"] = HashFile(source);
+      out.push_back(std::move(j));
+    }
     ++kept;
     f.image.release();
     prog.Tick();

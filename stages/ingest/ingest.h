@@ -1,5 +1,7 @@
-// Ingest: reads a folder of images or a video into the workspace's frames/ folder
-// (frames/NNNNN.png at original resolution plus frames/frames.json with names, sizes, EXIF focal).
+// Ingest: reads a folder of images or a video into the workspace's frames/ folder:
+// frames/frames.json with names, sizes, camera ids, EXIF camera and focal, and for photos the
+// original file (absolute path and content digest; copied as frames/NNNNN.png only with
+// copy_images); a video's frames are stored as frames/NNNNN.png at original resolution.
 #pragma once
 #include <string>
 #include <vector>

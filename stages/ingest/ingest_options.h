@@ -15,6 +15,7 @@ struct IngestOptions {
   long long max_pixels = 100'000'000;
   int min_side = 16;
   std::string glob;
+  bool copy_images = false;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(input, "path", "Folder of images or a video file");
     DAGE_OPTION(every, "count", "Keep every N-th video frame (or image)");
@@ -24,6 +25,7 @@ struct IngestOptions {
                 "Which frames share one camera: auto (as COLMAP: same EXIF make, model, focal and image size), single (all; one size), per-folder (images in subfolders), per-image");
     DAGE_OPTION(max_pixels, "px", "Refuse larger images before decoding");
     DAGE_OPTION(min_side, "px", "Refuse images with a shorter side");
+    DAGE_OPTION(copy_images, "", "Copy photos into the workspace as PNG (default: refer to the originals by path and content digest; video frames are always stored)");
     DAGE_OPTION(glob, "pattern", "Keep only file names matching this pattern (e.g. *.color.jpg)");
   }
   // The grouping named by `camera`.

@@ -331,7 +331,7 @@ IncrementalMapper::IncrementalMapper(const std::vector<ImageFeatures>& feats, co
   bundle_ = MakeBundleOptions(opt_, opt_.ba_max_iterations);
 }
 
-void IncrementalMapper::InitializeFromBestPair() {
+void IncrementalMapper::InitializeFromBestPair(const std::vector<char>& covered) {
   // Initial pair: among pairs with enough parallax, the one whose images are best connected
   // (most verified matches overall) and which has the most inliers itself.
   std::vector<int> connectivity(n_, 0);
@@ -353,7 +353,10 @@ void IncrementalMapper::InitializeFromBestPair() {
   int no_two_view = 0, homography = 0, low_parallax = 0;
   size_t most_matches = 0;
   for (const auto& p : pairs_) most_matches = std::max(most_matches, p.matches.size());
-  for (int k = 0; k < std::min<int>(order.size(), 60); ++k) {
+  for (int k = 0, tried = 0; k < int(order.size()) && tried < 60; ++k) {
+    const auto& cand = pairs_[order[k]];
+    if (!covered.empty() && covered[cand.i] && covered[cand.j]) continue;  // inside an earlier model
+    ++tried;
     InitCandidate c;
     if (!TwoView(r_, pairs_[order[k]], &c)) {
       ++(c.degenerate_homography ? homography : no_two_view);
@@ -612,11 +615,14 @@ MapperReport IncrementalMapper::Report(const BundleReport& final_bundle) const {
   return rep;
 }
 
-SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
-                                       const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
-                                       const MapperOptions& opt, const std::vector<std::string>& names, MapperReport* report) {
+namespace {
+
+// One incremental reconstruction from the best initial pair outside `covered`.
+SfmReconstruction GrowModel(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs, const std::vector<SfmCamera>& cameras,
+                            const std::vector<int>& camera_of_image, const MapperOptions& opt, const std::vector<std::string>& names,
+                            const std::vector<char>& covered, MapperReport* report) {
   IncrementalMapper mapper(feats, pairs, cameras, camera_of_image, opt, names);
-  mapper.InitializeFromBestPair();
+  mapper.InitializeFromBestPair(covered);
   Progress prog("sfm", int(feats.size()));
   prog.Tick(2);
   while (true) {
@@ -642,8 +648,48 @@ SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, 
   }
   prog.Done();
   const BundleReport final_rep = mapper.FinalAdjust();
-  if (report) *report = mapper.Report(final_rep);
+  *report = mapper.Report(final_rep);
   return mapper.TakeReconstruction();
+}
+
+}  // namespace
+
+SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
+                                       const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
+                                       const MapperOptions& opt, const std::vector<std::string>& names, MapperReport* report) {
+  // A model that stays small (a wrong or weak initial pair, or a collection in parts) is grown
+  // again from the best initial pair outside it, as COLMAP's mapper starts further models; the
+  // largest model is kept (lower reprojection error on a tie).
+  const int n = int(feats.size());
+  std::vector<char> covered;
+  SfmReconstruction best;
+  MapperReport best_report;
+  for (int attempt = 0; attempt < std::max(1, opt.init_attempts); ++attempt) {
+    MapperReport rep;
+    SfmReconstruction r;
+    try {
+      r = GrowModel(feats, pairs, cameras, camera_of_image, opt, names, covered, &rep);
+    } catch (const Error&) {
+      // The first attempt's reason (no pair, no parallax) is the user's, and an interrupt stops
+      // the run; later, it means no initial pair is left outside the models so far.
+      if (attempt == 0 || Progress::InterruptRequested()) throw;
+      break;
+    }
+    const bool better = attempt == 0 || rep.registered > best_report.registered ||
+                        (rep.registered == best_report.registered && rep.final_rmse_px < best_report.final_rmse_px);
+    if (attempt > 0)
+      spdlog::info("mapper: model {} from another initial pair: {} of {} frames ({} the {} of the best so far)", attempt + 1, rep.registered, n,
+                   better ? "kept over" : "fewer than", best_report.registered);
+    if (covered.empty()) covered.assign(n, 0);
+    for (int i = 0; i < n; ++i) covered[i] |= r.images[i].registered;
+    if (better) {
+      best = std::move(r);
+      best_report = rep;
+    }
+    if (best_report.registered >= opt.init_retry_below_share * n) break;
+  }
+  if (report) *report = best_report;
+  return best;
 }
 
 SfmReconstruction TriangulateWithKnownPoses(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,

@@ -35,8 +35,9 @@ class IncrementalMapper {
   // Builds the tracks; throws dage::Error when no pair was matched.
   IncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs, const std::vector<SfmCamera>& cameras,
                     const std::vector<int>& camera_of_image, const MapperOptions& opt, const std::vector<std::string>& names);
-  // Two-view model from the best-connected pair with enough parallax (throws when none has).
-  void InitializeFromBestPair();
+  // Two-view model from the best-connected pair with enough parallax (throws when none has);
+  // pairs with both images marked in `covered` (an earlier model's) are passed over.
+  void InitializeFromBestPair(const std::vector<char>& covered = {});
   // Unregistered images with enough 2D-3D correspondences, most first.
   std::vector<int> NextImages() const;
   // PnP RANSAC + refinement; false (and one more failure counted) when it does not hold.

@@ -45,8 +45,8 @@ std::vector<std::pair<int, int>> MutualRatioMatches(cv::flann::Index& ia, cv::fl
 }  // namespace
 
 std::string MatchingModeFor(const MatchingOptions& opt, int n, bool sequential_input) {
-  if (opt.mode == "exhaustive" || opt.mode == "sequential" || opt.mode == "retrieval") return opt.mode;
-  if (opt.mode != "auto") Fail("--Matching.mode", "unknown matching mode '" + opt.mode + "'", "use auto, exhaustive, sequential or retrieval");
+  if (opt.mode == "exhaustive" || opt.mode == "sequential" || opt.mode == "retrieval" || opt.mode == "ring") return opt.mode;
+  if (opt.mode != "auto") Fail("--Matching.mode", "unknown matching mode '" + opt.mode + "'", "use auto, exhaustive, sequential, retrieval or ring");
   if (n <= opt.exhaustive_max_frames) return "exhaustive";
   return sequential_input ? "sequential" : "retrieval";
 }
@@ -58,6 +58,16 @@ std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& f
   if (mode == "exhaustive") {
     for (int i = 0; i < n; ++i)
       for (int j = i + 1; j < n; ++j) pairs.insert({i, j});
+    return {pairs.begin(), pairs.end()};
+  }
+  if (mode == "ring") {
+    // A closed ring or turntable in file-name order: each view with its neighbours on both sides,
+    // across the seam between the last and the first.
+    for (int i = 0; i < n; ++i)
+      for (int d = 1; d <= std::min(opt.sequential_window, n / 2); ++d) {
+        const int j = (i + d) % n;
+        if (j != i) pairs.insert({std::min(i, j), std::max(i, j)});
+      }
     return {pairs.begin(), pairs.end()};
   }
   const bool sequential = mode == "sequential";

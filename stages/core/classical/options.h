@@ -43,13 +43,14 @@ struct MatchingOptions {
   double model_guided_min_covisible = 0.2;
   double model_guided_max_angle_deg = 60;
   template <class V> void Visit(V&& v) {
-    DAGE_OPTION(mode, "auto|exhaustive|sequential|retrieval", "Which image pairs are matched (auto: exhaustive for small sets, else sequential for a video and retrieval for images)");
+    DAGE_OPTION(mode, "auto|exhaustive|sequential|retrieval|ring",
+                "Which image pairs are matched (auto: exhaustive for small sets, else sequential for a video and retrieval for images; ring: a closed ring or turntable in name order, sequential_window neighbours on both sides)");
     DAGE_OPTION(exhaustive_max_frames, "count", "auto: exhaustive up to this many frames");
     DAGE_OPTION(retrieval_neighbours, "count", "Retrieval: the most similar images each image is matched with (vocabulary tree)");
     DAGE_OPTION(vocabulary_branching, "count", "Vocabulary tree: clusters per node");
     DAGE_OPTION(vocabulary_depth, "count", "Vocabulary tree: levels (up to branching^depth words)");
     DAGE_OPTION(vocabulary_sample, "count", "Vocabulary tree: descriptors sampled evenly from all images to train it");
-    DAGE_OPTION(sequential_window, "frames", "Frames matched before and after each frame (sequential)");
+    DAGE_OPTION(sequential_window, "frames", "Frames matched before and after each frame (sequential, ring)");
     DAGE_OPTION(loop_candidates, "count", "Extra most-similar frames (vocabulary tree) per frame outside the window (sequential)");
     DAGE_OPTION(ratio, "", "Lowe ratio test");
     DAGE_OPTION(min_matches, "count", "Putative matches needed to attempt verification");
@@ -66,6 +67,8 @@ struct MatchingOptions {
 struct MapperOptions {
   double init_min_angle_deg = 4.0;
   double init_max_homography_ratio = 0.85;
+  int init_attempts = 3;
+  double init_retry_below_share = 0.8;
   double min_tri_angle_deg = 1.5;
   double max_reproj_px = 4.0;
   int min_pnp_inliers = 20;
@@ -86,6 +89,8 @@ struct MapperOptions {
   double check_max_rmse_px = 2.0;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(init_min_angle_deg, "deg", "Median triangulation angle required for the initial pair");
+    DAGE_OPTION(init_attempts, "count", "Models grown from different initial pairs while the largest so far stays small");
+    DAGE_OPTION(init_retry_below_share, "fraction", "A model registering a smaller share of the frames is grown again from an initial pair outside it");
     DAGE_OPTION(init_max_homography_ratio, "fraction", "Initial pair: rejected when a homography explains this share of inliers");
     DAGE_OPTION(min_tri_angle_deg, "deg", "Minimum triangulation angle of a new point");
     DAGE_OPTION(max_reproj_px, "px", "Observations above this after bundle adjustment are removed");
