@@ -282,10 +282,14 @@ TEST(Interop, FromColmapKeepsTheModelsPoses) {
   for (std::string line; std::getline(lines, line);) {
     if (!line.empty() && line[0] != '#') {
       std::istringstream w(line);
-      std::string id, model, width, height, f, cx, cy;
-      w >> id >> model >> width >> height >> f >> cx >> cy;
-      ASSERT_EQ(model, "SIMPLE_RADIAL");  // the default lens model, as COLMAP's
-      line = id + " SIMPLE_RADIAL " + width + " " + height + " " + f + " " + cx + " " + cy + " 0.05";
+      std::string id, model, width, height;
+      std::vector<std::string> p;
+      w >> id >> model >> width >> height;
+      for (std::string v; w >> v;) p.push_back(v);
+      // PINHOLE when the estimated lens was not supported by the views, else SIMPLE_RADIAL.
+      ASSERT_TRUE(model == "PINHOLE" || model == "SIMPLE_RADIAL") << line;
+      const bool pinhole = model == "PINHOLE";
+      line = id + " SIMPLE_RADIAL " + width + " " + height + " " + p[0] + " " + p[pinhole ? 2 : 1] + " " + p[pinhole ? 3 : 2] + " 0.05";
     }
     edited += line + "\n";
   }
