@@ -22,6 +22,7 @@
 
 #include "base/error.h"
 #include "bench/colmap_run.h"
+#include "bench/pose_score.h"
 #include "datasets/loaders.h"
 #include "export/colmap_model.h"
 #include "export/image_io.h"
@@ -36,9 +37,8 @@ namespace {
 
 constexpr double kLensA = -0.08, kLensB = 0.05;  // k1 applied to camera A (full size) and B (0.75x)
 
-struct Score {
-  int registered = 0;
-  double centre_rmse_rel = -1, rotation_deg = -1, seconds = 0, k1_a = NAN, k1_b = NAN;
+struct Score : bench::PoseScore {
+  double seconds = 0, k1_a = NAN, k1_b = NAN;
 };
 
 double Spread(const std::vector<Pose>& poses) {
@@ -51,20 +51,15 @@ double Spread(const std::vector<Pose>& poses) {
 
 Score ScorePoses(const std::vector<std::string>& names, const std::vector<Pose>& est, const std::map<std::string, int>& truth_index,
                  const GroundTruth& gt) {
+  const bench::PoseScore p = bench::ScoreByName(
+      names, est, gt.poses,
+      [&](const std::string& name) {
+        const auto it = truth_index.find(name);
+        return it == truth_index.end() ? -1 : it->second;
+      },
+      Spread(gt.poses));
   Score s;
-  std::vector<Pose> e, g;
-  for (size_t i = 0; i < names.size(); ++i) {
-    const auto it = truth_index.find(names[i]);
-    if (it == truth_index.end()) continue;
-    e.push_back(est[i]);
-    g.push_back(gt.poses[it->second]);
-  }
-  s.registered = int(e.size());
-  if (e.size() >= 3) {
-    const TrajectoryMetrics tm = EvaluateTrajectory(e, g, true);
-    s.centre_rmse_rel = tm.ate_rmse / Spread(gt.poses);
-    s.rotation_deg = tm.rotation_error_mean_deg;
-  }
+  static_cast<bench::PoseScore&>(s) = p;
   return s;
 }
 
@@ -126,11 +121,7 @@ int main(int argc, char** argv) {
     const double ours_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() + read_s;
     std::vector<std::string> names;
     std::vector<Pose> poses;
-    for (const auto& f : p.frames)
-      if (f.registered) {
-        names.push_back(f.name);
-        poses.push_back(f.pose);
-      }
+    bench::RegisteredPoses(p, &names, &poses);
     Score ours = ScorePoses(names, poses, truth_index, gt);
     ours.seconds = ours_s;
     for (const auto& f : p.frames)

@@ -19,6 +19,7 @@
 
 #include "base/error.h"
 #include "bench/colmap_run.h"
+#include "bench/pose_score.h"
 #include "datasets/loaders.h"
 #include "datasets/synthetic_scene.h"
 #include "stages/core/classical/classical_core.h"
@@ -29,9 +30,8 @@ using namespace dage;
 
 namespace {
 
-struct Score {
-  int registered = 0;
-  double centre_rmse_rel = -1, rotation_deg = -1, seconds = 0;
+struct Score : bench::PoseScore {
+  double seconds = 0;
   std::string note;
 };
 
@@ -43,22 +43,12 @@ double RingRadius(const std::vector<Pose>& poses) {
   return r;
 }
 
-// Scores estimated poses (by frame name) against the scene's.
+// Scores estimated poses (by frame name: NNNNN.png) against the scene's.
 Score ScorePoses(const std::vector<std::string>& names, const std::vector<Pose>& est, const SyntheticScene& sc) {
+  const bench::PoseScore p =
+      bench::ScoreByName(names, est, sc.poses, [](const std::string& name) { return std::atoi(fs::path(name).stem().string().c_str()); }, RingRadius(sc.poses));
   Score s;
-  std::vector<Pose> e, g;
-  for (size_t i = 0; i < names.size(); ++i) {
-    const int k = std::atoi(fs::path(names[i]).stem().string().c_str());
-    if (k < 0 || k >= int(sc.poses.size())) continue;
-    e.push_back(est[i]);
-    g.push_back(sc.poses[k]);
-  }
-  s.registered = int(e.size());
-  if (e.size() >= 3) {
-    const TrajectoryMetrics tm = EvaluateTrajectory(e, g, true);
-    s.centre_rmse_rel = tm.ate_rmse / RingRadius(sc.poses);
-    s.rotation_deg = tm.rotation_error_mean_deg;
-  }
+  static_cast<bench::PoseScore&>(s) = p;
   return s;
 }
 
@@ -82,11 +72,7 @@ Score RunDage(const SyntheticScene& sc) {
     const Prediction p = RunClassicalCore(frames, opt, nullptr, nullptr);
     std::vector<std::string> names;
     std::vector<Pose> poses;
-    for (const auto& f : p.frames)
-      if (f.registered) {
-        names.push_back(f.name);
-        poses.push_back(f.pose);
-      }
+    bench::RegisteredPoses(p, &names, &poses);
     s = ScorePoses(names, poses, sc);
   } catch (const Error& e) {
     s.note = e.what();
