@@ -37,9 +37,9 @@ Intrinsics IntrinsicsFromJson(const nlohmann::json& j) {
   else if (d == "opencv") in.distortion = DistortionModel::kOpenCV;
   else throw nlohmann::json::type_error::create(302, "unknown distortion model '" + d + "' (use none, simple_radial, radial or opencv)", &j);
   if (j.contains("distortion_params")) in.distortion_params = j["distortion_params"].get<std::vector<double>>();
-  const size_t need[] = {0, 1, 2, 4};
-  if (in.distortion_params.size() != need[int(in.distortion)])
-    throw nlohmann::json::type_error::create(302, "distortion model '" + d + "' takes " + std::to_string(need[int(in.distortion)]) +
+  const size_t need = size_t(LensParameterCount(in.distortion));
+  if (in.distortion_params.size() != need)
+    throw nlohmann::json::type_error::create(302, "distortion model '" + d + "' takes " + std::to_string(need) +
                                                       " parameters, got " + std::to_string(in.distortion_params.size()), &j);
   return in;
 }

@@ -82,15 +82,7 @@ RefineReport RefinePrediction(const std::vector<Frame>& frames, Prediction& pred
   for (size_t k = 0; k < reg.size(); ++k) {
     const auto& f = pred.frames[reg[k]];
     const Intrinsics& in = full[reg[k]];
-    if (!shared || k == 0) {
-      SfmCamera c;
-      c.f = 0.5 * (in.fx + in.fy);
-      c.cx = in.cx;
-      c.cy = in.cy;
-      c.model = in.distortion;  // the lens is kept as the core gave it
-      c.lens = in.Lens();
-      r.cameras.push_back(c);
-    }
+    if (!shared || k == 0) r.cameras.push_back(SfmCamera::FromIntrinsics(in));  // the lens kept as the core gave it
     r.images[k].camera = shared ? 0 : int(k);
     r.images[k].registered = true;
     r.images[k].q = Eigen::Quaterniond(f.pose.RotationWorldToCamera());

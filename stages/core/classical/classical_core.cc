@@ -107,12 +107,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     for (int i = 0; i < n; ++i) {
       const auto in = known_intrinsics->For(frames[i].name, frames[i].width, frames[i].height);
       if (!in) Fail(frames[i].name, "has no intrinsics in the given rig", "add a line for it to the --intrinsics file");
-      SfmCamera c;
-      c.f = 0.5 * (in->fx + in->fy);
-      c.cx = in->cx;
-      c.cy = in->cy;
-      c.model = in->distortion;
-      c.lens = in->Lens();
+      const SfmCamera c = SfmCamera::FromIntrinsics(*in);
       const std::array<double, 7> key{c.f, c.cx, c.cy, c.lens[0], c.lens[1], c.lens[2], c.lens[3]};
       const auto it = index_of.find(key);
       if (it != index_of.end()) {

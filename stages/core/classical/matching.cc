@@ -51,6 +51,10 @@ std::string MatchingModeFor(const MatchingOptions& opt, int n, bool sequential_i
   return sequential_input ? "sequential" : "retrieval";
 }
 
+// Exhaustive does not depend on whether the input is a sequence (that only picks between
+// sequential and retrieval).
+bool IsExhaustive(const MatchingOptions& opt, int n) { return MatchingModeFor(opt, n, false) == "exhaustive"; }
+
 std::vector<std::pair<int, int>> SelectPairs(const std::vector<ImageFeatures>& feats, const MatchingOptions& opt, bool sequential_input) {
   const int n = int(feats.size());
   const std::string mode = MatchingModeFor(opt, n, sequential_input);

@@ -31,7 +31,7 @@ std::vector<std::pair<int, int>> GuidedMatches(const ImageFeatures& fa, const Im
 std::vector<ImageFeatures> PinholeFeatures(const std::vector<ImageFeatures>& feats, const std::vector<SfmCamera>& cams, const std::vector<int>& cam_of);
 
 // Whether n images are matched exhaustively (every pair) under these options.
-inline bool IsExhaustive(const MatchingOptions& opt, int n) { return opt.mode == "exhaustive" || (opt.mode == "auto" && n <= opt.exhaustive_max_frames); }
+bool IsExhaustive(const MatchingOptions& opt, int n);
 
 // The pair selection the options choose for n images: exhaustive for small sets; "auto" takes a
 // window plus loop candidates for a video (sequential_input) and image retrieval otherwise (an

@@ -18,9 +18,18 @@ Intrinsics SfmCamera::ToIntrinsics(int w, int h) const {
   in.cx = cx;
   in.cy = cy;
   in.distortion = model;
-  const size_t count[] = {0, 1, 2, 4};
-  in.distortion_params.assign(lens.begin(), lens.begin() + count[int(model)]);
+  in.distortion_params.assign(lens.begin(), lens.begin() + LensParameterCount(model));
   return in;
+}
+
+SfmCamera SfmCamera::FromIntrinsics(const Intrinsics& in) {
+  SfmCamera c;
+  c.f = 0.5 * (in.fx + in.fy);
+  c.cx = in.cx;
+  c.cy = in.cy;
+  c.model = in.distortion;
+  c.lens = in.Lens();
+  return c;
 }
 
 void SfmReconstruction::UpdateUndistorted() {

@@ -35,8 +35,9 @@ struct SfmCamera {
     if (!UndistortNormalized(lens, Eigen::Vector2d((px.x() - cx) / f, (px.y() - cy) / f), &x)) return px;
     return {f * x.x() + cx, f * x.y() + cy};
   }
-  // As dage's Intrinsics (the lens kept) at w x h.
+  // As dage's Intrinsics (the lens kept) at w x h, and back (one focal: the mean of fx, fy).
   Intrinsics ToIntrinsics(int w, int h) const;
+  static SfmCamera FromIntrinsics(const Intrinsics& in);
 };
 
 struct SfmImage {
