@@ -14,6 +14,9 @@ struct StageContext {
   std::string workspace;       // the workspace root
   std::string out_dir;         // this stage writes here only (swapped into place when Run returns)
   std::string prediction_dir;  // folder of the latest prediction.json of an earlier stage ("" if none)
+  // Scratch space for resumable sub-units of this stage ("<workspace>/<stage>.work/<key>"): it
+  // survives a failed or killed Run with the same key and is removed once the stage is done.
+  std::string work_dir;
   // Folder of an earlier, finished stage ("<workspace>/<stage>").
   std::string StageDir(const std::string& stage) const { return workspace + "/" + stage; }
 };

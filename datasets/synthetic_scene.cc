@@ -211,7 +211,9 @@ Trajectory ParseTrajectory(const std::string& s) {
   if (s == "forward") return Trajectory::kForward;
   if (s == "handheld") return Trajectory::kHandheld;
   if (s == "rotation") return Trajectory::kRotation;
-  Fail("--trajectory", "unknown trajectory '" + s + "'", "use orbit, forward, handheld or rotation");
+  if (s == "loop") return Trajectory::kLoop;
+  if (s == "figure-eight") return Trajectory::kFigureEight;
+  Fail("--trajectory", "unknown trajectory '" + s + "'", "use orbit, forward, handheld, rotation, loop or figure-eight");
 }
 
 SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
@@ -284,6 +286,24 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& opt) {
       const double th = (-30.0 + 60.0 * s) * M_PI / 180.0;
       const Eigen::Vector3d c(0, -0.35, -opt.orbit_radius);
       p = LookAt(c, c + Eigen::Vector3d(std::sin(th), 0.3, std::cos(th)));
+    } else if (opt.trajectory == Trajectory::kLoop || opt.trajectory == Trajectory::kFigureEight) {
+      const double th = opt.orbit_arc_deg * s * M_PI / 180.0;
+      Eigen::Vector3d c, dir;
+      if (opt.trajectory == Trajectory::kLoop) {
+        // On the circle, looking out at the walls 35 deg ahead of the outward normal; the height
+        // wanders a little so laps are not copies of each other.
+        c = Eigen::Vector3d(opt.orbit_radius * std::sin(th), -0.35 + 0.06 * std::sin(0.37 * th), -opt.orbit_radius * std::cos(th));
+        const double look = th + 35.0 * M_PI / 180.0;
+        dir = Eigen::Vector3d(std::sin(look), 0.12, -std::cos(look));
+      } else {
+        // Gerono's lemniscate, looking along the way turned 40 deg towards the outside of the room.
+        const double R = opt.orbit_radius;
+        c = Eigen::Vector3d(R * std::sin(th), -0.35, R * std::sin(th) * std::cos(th));
+        const Eigen::Vector3d tangent(std::cos(th), 0, std::cos(2 * th));
+        const double yaw = std::atan2(tangent.x(), tangent.z()) + (std::sin(th) >= 0 ? 1 : -1) * 40.0 * M_PI / 180.0;
+        dir = Eigen::Vector3d(std::sin(yaw), 0.12, std::cos(yaw));
+      }
+      p = LookAt(c, c + dir);
     } else if (opt.trajectory == Trajectory::kForward) {
       const Eigen::Vector3d c(0.3 * std::sin(3 * s), -0.25, -2.8 + 1.4 * s);
       p = LookAt(c, c + Eigen::Vector3d(0.15 * std::sin(2 * s), 0.35, 1.0));
@@ -409,6 +429,20 @@ SyntheticOptions RoomWalk(int num_frames) {
   return so;
 }
 
+SyntheticOptions LongLoop(int num_frames, double arc_deg, Trajectory trajectory) {
+  SyntheticOptions so;
+  so.num_frames = num_frames;
+  so.width = 128;
+  so.height = 96;
+  so.focal = 100;
+  so.supersampling = 1;
+  so.trajectory = trajectory;
+  so.orbit_radius = 1.3;
+  so.orbit_arc_deg = arc_deg;
+  so.surface_sample_spacing = 0.25;
+  return so;
+}
+
 void WriteSyntheticScene(const SyntheticScene& sc, const std::string& dir) {
   fs::create_directories(dir + "/images");
   fs::create_directories(dir + "/depth");
@@ -437,7 +471,7 @@ void WriteSyntheticScene(const SyntheticScene& sc, const std::string& dir) {
   WriteFileAtomically(dir + "/cameras.json", j.dump(1));
 }
 
-GroundTruth LoadSynthetic(const std::string& dir) {
+GroundTruth LoadSynthetic(const std::string& dir, bool with_depth) {
   const nlohmann::json j = ReadJsonFile(dir + "/cameras.json");
   GroundTruth gt;
   gt.source = dir;
@@ -448,7 +482,7 @@ GroundTruth LoadSynthetic(const std::string& dir) {
       gt.image_paths.push_back(dir + "/" + f.at("image").get<std::string>());
       gt.intrinsics.push_back(f.contains("intrinsics") ? IntrinsicsFromJson(f["intrinsics"]) : in);
       gt.poses.push_back(PoseFromJson(f.at("pose_c2w")));
-      gt.depth.push_back(ReadMatNpy(dir + "/" + f.at("depth").get<std::string>()));
+      if (with_depth) gt.depth.push_back(ReadMatNpy(dir + "/" + f.at("depth").get<std::string>()));
     }
   } catch (const nlohmann::json::exception& e) {
     Fail(dir + "/cameras.json", std::string("malformed (") + e.what() + ")", "regenerate the scene with dage synth");

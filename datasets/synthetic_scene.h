@@ -16,7 +16,10 @@
 
 namespace dage {
 
-enum class Trajectory { kOrbit, kForward, kHandheld, kRotation };  // kRotation: pure rotation in place (degenerate)
+// kRotation: pure rotation in place (degenerate). kLoop: a walk on a circle (radius
+// orbit_radius) looking out at the walls, orbit_arc_deg of it (above 360 it revisits places);
+// kFigureEight: a figure eight looking along the way, revisiting each place once per 360 deg.
+enum class Trajectory { kOrbit, kForward, kHandheld, kRotation, kLoop, kFigureEight };
 
 struct SyntheticOptions {
   uint32_t seed = 7;
@@ -72,8 +75,12 @@ SyntheticScene GenerateSyntheticScene(const SyntheticOptions& options);
 // A handheld walk once around the whole room at 256x192: collections of hundreds of frames for
 // matching and retrieval (few surface samples: the scene's reference surface is not the point).
 SyntheticOptions RoomWalk(int num_frames);
+// A long sequence at 128x96: laps of kLoop (arc_deg of the circle: 1080 is three laps, 270 never
+// comes back), few surface samples, for chunked reconstruction and loop closure.
+SyntheticOptions LongLoop(int num_frames, double arc_deg, Trajectory trajectory = Trajectory::kLoop);
 void WriteSyntheticScene(const SyntheticScene& scene, const std::string& dir);
-GroundTruth LoadSynthetic(const std::string& dir);
+// with_depth false: no depth maps (each is depth/<image stem>.npy, for reading one at a time).
+GroundTruth LoadSynthetic(const std::string& dir, bool with_depth = true);
 Trajectory ParseTrajectory(const std::string& s);
 
 // Ray cast against the scene: distance along the (unit) ray, or +inf; normal at the hit.

@@ -26,25 +26,32 @@ std::vector<Frame> LoadFrames(const std::string& dir, bool with_images) {
       f.exif_camera = fj.value("exif_camera", "");
       if (fj.contains("focal_plane_px_per_mm")) f.focal_plane_px_per_mm = fj["focal_plane_px_per_mm"].get<double>();
       f.from_video = HasVideoExtension(fj.value("source", ""));
-      if (with_images) {
-        // A stored frame, or the original photo the workspace refers to (checked by its digest).
-        std::string path;
-        if (fj.contains("file")) {
-          path = dir + "/" + fj["file"].get<std::string>();
-        } else {
-          path = fj.at("source").get<std::string>();
-          if (!fs::exists(path)) Fail(path, "is gone since ingest (the workspace refers to the original photos)", "restore it, or re-run ingest");
-          if (HashFile(path) != fj.at("digest").get<std::string>()) Fail(path, "changed since ingest", "re-run ingest (or restore the file)");
-        }
-        f.image = ReadImageRgb8(path);
-        if (f.image.cols != f.width || f.image.rows != f.height) Fail(path, "size differs from frames.json", "re-run ingest");
+      // A stored frame, or the original photo the workspace refers to (checked by its digest).
+      if (fj.contains("file")) {
+        f.image_path = dir + "/" + fj["file"].get<std::string>();
+      } else {
+        f.image_path = fj.at("source").get<std::string>();
+        f.image_digest = fj.at("digest").get<std::string>();
       }
+      if (with_images) f.image = LoadFrameImage(f);
       frames.push_back(std::move(f));
     }
   } catch (const nlohmann::json::exception& e) {
     Fail(dir + "/frames.json", std::string("malformed (") + e.what() + ")", "re-run ingest");
   }
   return frames;
+}
+
+cv::Mat LoadFrameImage(const Frame& f) {
+  const std::string& path = f.image_path;
+  if (path.empty()) Fail(f.name, "has no image file recorded", "re-run ingest");
+  if (!f.image_digest.empty()) {
+    if (!fs::exists(path)) Fail(path, "is gone since ingest (the workspace refers to the original photos)", "restore it, or re-run ingest");
+    if (HashFile(path) != f.image_digest) Fail(path, "changed since ingest", "re-run ingest (or restore the file)");
+  }
+  cv::Mat image = ReadImageRgb8(path);
+  if (image.cols != f.width || image.rows != f.height) Fail(path, "size differs from frames.json", "re-run ingest");
+  return image;
 }
 
 }  // namespace dage

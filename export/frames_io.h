@@ -12,4 +12,8 @@ namespace dage {
 // dage::Error naming the file when it is malformed.
 std::vector<Frame> LoadFrames(const std::string& frames_dir, bool with_images = true);
 
+// The pixels of a frame loaded without its image (checked against the digest and size recorded
+// at ingest, as LoadFrames does).
+cv::Mat LoadFrameImage(const Frame& frame);
+
 }  // namespace dage

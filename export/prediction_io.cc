@@ -33,7 +33,7 @@ void WritePrediction(const std::string& dir, const Prediction& p, bool reference
       fj["intrinsics"] = ToJson(f.intrinsics);
       fj["pose_c2w"] = ToJson(f.pose);
       const std::string stem = FrameStem(i);
-      if (reference_maps && !f.points.empty()) {
+      if (reference_maps && (!f.points.empty() || !f.points_path.empty())) {
         if (f.points_path.empty() || f.confidence_path.empty())
           Fail(dir, "frame '" + f.name + "' has maps that were not read from a prediction folder", "write the prediction in full");
         fj["points"] = fs::relative(f.points_path, dir).string();

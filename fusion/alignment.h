@@ -17,10 +17,41 @@ struct Sim3 {
     o.t = -o.s * (o.R * t);
     return o;
   }
+  // (this * o)(x) = this(o(x)).
+  Sim3 operator*(const Sim3& o) const {
+    Sim3 c;
+    c.s = s * o.s;
+    c.R = R * o.R;
+    c.t = s * (R * o.t) + t;
+    return c;
+  }
 };
 
 // Finds T minimising sum |dst_i - T(src_i)|^2. with_scale=false gives SE(3) (s = 1).
 // Needs at least 3 non-collinear points; returns identity otherwise.
 Sim3 Umeyama(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst, bool with_scale);
+
+// Umeyama's closed form with a weight per pair: minimises sum w_i |dst_i - T(src_i)|^2.
+// Pairs with w <= 0 are ignored; identity when fewer than 3 remain or they are collinear.
+Sim3 WeightedUmeyama(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst, const std::vector<double>& weights,
+                     bool with_scale);
+
+struct RobustSim3Options {
+  double huber_delta = 0.05;  // residual (in dst units) where the Huber loss turns linear
+  int iterations = 10;        // IRLS rounds after the weighted closed-form start
+};
+
+struct RobustSim3Result {
+  Sim3 transform;
+  double rmse = 0;          // weighted RMS residual at the end (dst units)
+  double median_residual = 0;  // median residual of the pairs (dst units)
+  double inlier_share = 0;  // weighted share of pairs with a residual below huber_delta
+  int pairs = 0;            // pairs with a positive weight
+};
+
+// Iteratively reweighted least squares with a Huber loss around WeightedUmeyama: each round
+// multiplies the given weights by min(1, delta / residual) and solves the closed form again.
+RobustSim3Result RobustSim3(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst, const std::vector<double>& weights,
+                            bool with_scale, const RobustSim3Options& options);
 
 }  // namespace dage

@@ -106,7 +106,7 @@ int main(int argc, char** argv) {
   syn->add_option("--height", so.height, "Height in pixels");
   syn->add_option("--seed", so.seed, "Random seed");
   syn->add_option("--focal", so.focal, "Focal length in pixels");
-  syn->add_option("--trajectory", traj, "orbit | forward | handheld");
+  syn->add_option("--trajectory", traj, "orbit | forward | handheld | rotation | loop | figure-eight");
   syn->add_flag("--occluding-wall", so.occluding_wall, "Add a free-standing wall in front of the objects");
   syn->add_option("--texture-strength", so.texture_strength, "Contrast of the surface textures (1 full, 0 flat)")->check(CLI::Range(0.0, 1.0));
   syn->add_option("--arc", so.orbit_arc_deg, "Degrees of orbit the frames cover (330 with 12 frames: a ring at 30 degree steps)");

@@ -149,7 +149,16 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
       spdlog::info("stage {}: running", name);
       SetFaultStage(name);
       const auto t0 = std::chrono::steady_clock::now();
-      StageContext ctx{ws.Root(), "", prediction_dir};
+      StageContext ctx{ws.Root(), "", prediction_dir, ""};
+      // Scratch of this key only: scratch of other options cannot be resumed into this run.
+      const std::string work_root = ws.Dir(name) + ".work";
+      ctx.work_dir = work_root + "/" + key.key.substr(0, 16);
+      {
+        std::error_code ec;
+        if (fs::exists(work_root))
+          for (const auto& e : fs::directory_iterator(work_root, ec))
+            if (e.path().string() != ctx.work_dir) fs::remove_all(e.path(), ec);
+      }
       try {
         RunIntoStageDir(ws, name, [&](const std::string& dir) {
           ctx.out_dir = dir;
@@ -161,6 +170,10 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
         throw;
       }
       SetFaultStage("");
+      {
+        std::error_code ec;
+        fs::remove_all(work_root, ec);
+      }
       out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       ws.MarkDone(name, key.key, key.options, key.inputs, ListStageFiles(ws.Root(), name), out.seconds);
       out.status = "ran";

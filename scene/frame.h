@@ -18,6 +18,10 @@ struct Frame {
   std::string exif_camera;                 // EXIF Make and Model, "" when absent
   bool from_video = false;                 // a frame of a video (ordered in time), not a photo
   std::optional<double> focal_plane_px_per_mm;  // EXIF FocalPlaneXResolution (sensor pixels per mm)
+  // Where the image is read from (a stored frame or the original photo) and, for an original,
+  // its content digest at ingest, so the pixels can be loaded later (LoadFrameImage) instead of
+  // holding every image of a long sequence in memory.
+  std::string image_path, image_digest;
   // Focal length in pixels implied by EXIF: the 35 mm equivalent over a 36 mm wide frame, else the
   // focal in mm times the sensor's pixels per mm; 0 when EXIF has neither.
   double ExifFocalPixels() const {

@@ -59,3 +59,8 @@ if(DAGE_WITH_TORCH)
   dage_test(dage_net_test TIER real-data LIBS dage_net)
 endif()
 dage_test(reliability_test TIER integration)
+# The ground-truth test core (a test double) for the chunked reconstruction, shared with bench/.
+add_library(dage_ground_truth_core STATIC ground_truth_core.cc)
+target_include_directories(dage_ground_truth_core PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(dage_ground_truth_core PUBLIC dage_chunks dage_datasets dage_formats dage_fusion)
+dage_test(chunks_test TIER integration LIBS dage_ground_truth_core dage_chunks dage_fusion dage_formats)

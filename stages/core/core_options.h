@@ -3,6 +3,7 @@
 #include <string>
 
 #include "base/options_model.h"
+#include "stages/core/chunks/chunk_options.h"
 #include "stages/core/classical/options.h"
 #include "stages/core/dage_core_options.h"
 
@@ -14,6 +15,7 @@ struct CoreOptions {
   std::string poses;
   ClassicalOptions classical;
   DageCoreOptions dage;
+  ChunkOptions chunks;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(type, "classical|dage", "Core: classical (weights-free) or dage (the network)");
     DAGE_OPTION(intrinsics, "path", "Known intrinsics kept fixed: fx,fy,cx,cy in pixels at the original resolution, or a file holding them");

@@ -6,6 +6,7 @@
 #include "datasets/loaders.h"
 #include "export/frames_io.h"
 #include "export/prediction_io.h"
+#include "stages/core/chunks/chunked_run.h"
 #include "stages/core/classical/classical_core.h"
 #include "stages/core/dage_core.h"
 
@@ -35,18 +36,51 @@ class CoreStage : public Stage {
             MakeSection("Mapper", "core", o_.classical.mapper),
             MakeSection("PatchMatch", "core", o_.classical.mvs),
             MakeSection("Classical", "core", o_.classical),
-            MakeSection("Dage", "core", o_.dage)};
+            MakeSection("Dage", "core", o_.dage),
+            MakeSection("Chunks", "core", o_.chunks)};
   }
   void Check() const override {
     if (o_.type == "dage" && (o_.dage.weights.empty() || o_.dage.config.empty()))
       Fail("--core dage", "needs --weights W.safetensors and --config C.json", "give both, or use --core classical");
     if (!o_.intrinsics.empty()) ParseKnownIntrinsics(o_.intrinsics);  // a bad value fails before any work
     if (!o_.poses.empty() && o_.type != "classical") Fail("--poses", "is supported by the classical core only", "use --core classical");
+    if (!o_.poses.empty() && o_.chunks.size > 0) Fail("--chunk", "cannot be combined with --poses (known poses need no chunks)", "leave --chunk out");
+    if (o_.chunks.size < 0) Fail("--chunk", "must be 0 (automatic) or a frame count", "pass --chunk N");
   }
   void Run(const StageContext& ctx) override {
-    const auto frames = LoadFrames(ctx.StageDir("ingest"));
-    Prediction pred;
+    const bool chunked = ChunkSizeFor(ctx) > 0;
+    // A chunked run loads each chunk's images when it solves it, not the whole sequence.
+    const auto frames = LoadFrames(ctx.StageDir("ingest"), /*with_images=*/!chunked);
     nlohmann::json rep;
+    if (chunked) {
+      ChunkOptions co = o_.chunks;
+      co.size = ChunkSizeFor(ctx);
+      ChunkedRunSetup setup{ctx.work_dir, ctx.out_dir, o_.type == "dage"};
+      nlohmann::json graph = RunChunked(frames, co, [this](const std::vector<Frame>& f, nlohmann::json* r) { return Solve(f, r); }, setup);
+      rep = {{"core", o_.type}, {"chunked", true}, {"registered", graph["registered"]}, {"unregistered", int(frames.size()) - graph["registered"].get<int>()},
+             {"chunk_graph", graph}};
+      WriteJsonFile(ctx.out_dir + "/report.json", rep);
+      return;
+    }
+    const Prediction pred = Solve(frames, &rep);
+    WritePrediction(ctx.out_dir, pred);
+    WriteJsonFile(ctx.out_dir + "/report.json", rep);
+  }
+
+ private:
+  // Frames per chunk, or 0 for one pass: as given, else automatic (the DAGE core when one pass
+  // would exceed the memory budget).
+  int ChunkSizeFor(const StageContext& ctx) const {
+    const int n = int(LoadFrames(ctx.StageDir("ingest"), false).size());
+    if (o_.chunks.size > 0) return n > o_.chunks.size ? o_.chunks.size : 0;
+    if (o_.type != "dage") return 0;
+    const int fit = DageFramesWithinMemory(o_.dage, o_.chunks.max_memory_gib);
+    return n > fit ? std::max(2, fit) : 0;
+  }
+
+  Prediction Solve(const std::vector<Frame>& frames, nlohmann::json* report) const {
+    Prediction pred;
+    nlohmann::json& rep = *report;
     if (o_.type == "classical") {
       std::optional<KnownIntrinsics> known;
       std::vector<Pose> poses;
@@ -71,11 +105,9 @@ class CoreStage : public Stage {
       if (!o_.intrinsics.empty()) known = ParseIntrinsicsSpec(o_.intrinsics);
       pred = RunDageCore(frames, o_.dage, known ? &*known : nullptr, &rep);
     }
-    WritePrediction(ctx.out_dir, pred);
-    WriteJsonFile(ctx.out_dir + "/report.json", rep);
+    return pred;
   }
 
- private:
   CoreOptions& o_;
 };
 

@@ -16,4 +16,9 @@ namespace dage {
 // solved, as the official fov_x branch does) and the prediction carries these intrinsics.
 Prediction RunDageCore(const std::vector<Frame>& frames, const DageCoreOptions& opt, const Intrinsics* known_intrinsics, nlohmann::json* report);
 
+// How many frames one pass of the network may take within budget_gib (0: half the machine's
+// memory): the weights (their file size, fp32) and a working set of about 1.5 GiB plus 0.15 GiB
+// per frame, as measured at full size (4 frames / HR 1200: 6.4 GiB; 8 frames / HR 3519: 7.4 GiB).
+int DageFramesWithinMemory(const DageCoreOptions& opt, double budget_gib);
+
 }  // namespace dage

@@ -131,18 +131,23 @@ VocabularyTree TrainVocabulary(const std::vector<ImageFeatures>& feats, int bran
   return VocabularyTree::Train(sample, branching, depth, seed);
 }
 
-std::vector<std::vector<std::pair<int, float>>> MostSimilarImages(const std::vector<ImageFeatures>& feats, const VocabularyTree& tree, int k) {
-  const int n = int(feats.size()), W = tree.NumWords();
-  // Word counts per image, as sparse vectors.
+std::vector<int> WordsOf(const cv::Mat& descriptors, const VocabularyTree& tree) {
+  std::vector<int> w(descriptors.rows);
+  for (int r = 0; r < descriptors.rows; ++r) w[r] = tree.Word(descriptors.ptr<float>(r));
+  return w;
+}
+
+namespace {
+
+// tf-idf weighted, L2-normalised bag-of-words vectors (sorted by word) of every image.
+std::vector<std::vector<std::pair<int, float>>> TfIdfVectors(const std::vector<std::vector<int>>& words, int num_words) {
+  const int n = int(words.size());
   std::vector<std::unordered_map<int, float>> tf(n);
-#pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < n; ++i)
-    for (int r = 0; r < feats[i].descriptors.rows; ++r) tf[i][tree.Word(feats[i].descriptors.ptr<float>(r))] += 1.f;
-  std::vector<float> df(W, 0.f);
+    for (int w : words[i]) tf[i][w] += 1.f;
+  std::vector<float> df(num_words, 0.f);
   for (const auto& v : tf)
     for (const auto& [w, c] : v) df[w] += 1.f;
-  // tf-idf, L2-normalised; an inverted file per word of (image, weight).
-  std::vector<std::vector<std::pair<int, float>>> inverted(W);
   std::vector<std::vector<std::pair<int, float>>> vec(n);
   for (int i = 0; i < n; ++i) {
     double norm = 0;
@@ -156,8 +161,19 @@ std::vector<std::vector<std::pair<int, float>>> MostSimilarImages(const std::vec
       vec[i].emplace_back(w, float(c / norm));
     }
     std::sort(vec[i].begin(), vec[i].end());
-    for (const auto& [w, c] : vec[i]) inverted[w].emplace_back(i, c);
   }
+  return vec;
+}
+
+}  // namespace
+
+std::vector<std::vector<std::pair<int, float>>> MostSimilarByWords(const std::vector<std::vector<int>>& words, int num_words, int k, int min_index_gap) {
+  const int n = int(words.size());
+  const auto vec = TfIdfVectors(words, num_words);
+  // An inverted file per word of (image, weight).
+  std::vector<std::vector<std::pair<int, float>>> inverted(num_words);
+  for (int i = 0; i < n; ++i)
+    for (const auto& [w, c] : vec[i]) inverted[w].emplace_back(i, c);
   std::vector<std::vector<std::pair<int, float>>> out(n);
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < n; ++i) {
@@ -166,12 +182,36 @@ std::vector<std::vector<std::pair<int, float>>> MostSimilarImages(const std::vec
       for (const auto& [j, cj] : inverted[w]) score[j] += c * cj;
     std::vector<std::pair<float, int>> ranked;
     for (int j = 0; j < n; ++j)
-      if (j != i && score[j] > 0) ranked.emplace_back(-score[j], j);
+      if (std::abs(j - i) >= std::max(1, min_index_gap) && score[j] > 0) ranked.emplace_back(-score[j], j);
     const int keep = std::min<int>(k, int(ranked.size()));
     std::partial_sort(ranked.begin(), ranked.begin() + keep, ranked.end());
     for (int q = 0; q < keep; ++q) out[i].emplace_back(ranked[q].second, -ranked[q].first);
   }
   return out;
+}
+
+std::vector<float> PairSimilarities(const std::vector<std::vector<int>>& words, int num_words, const std::vector<std::pair<int, int>>& pairs) {
+  const auto vec = TfIdfVectors(words, num_words);
+  std::vector<float> out;
+  for (const auto& [i, j] : pairs) {
+    // Both vectors are sorted by word: a merge.
+    float s = 0;
+    size_t a = 0, b = 0;
+    while (a < vec[i].size() && b < vec[j].size()) {
+      if (vec[i][a].first < vec[j][b].first) ++a;
+      else if (vec[i][a].first > vec[j][b].first) ++b;
+      else s += vec[i][a++].second * vec[j][b++].second;
+    }
+    out.push_back(s);
+  }
+  return out;
+}
+
+std::vector<std::vector<std::pair<int, float>>> MostSimilarImages(const std::vector<ImageFeatures>& feats, const VocabularyTree& tree, int k) {
+  std::vector<std::vector<int>> words(feats.size());
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < int(feats.size()); ++i) words[i] = WordsOf(feats[i].descriptors, tree);
+  return MostSimilarByWords(words, tree.NumWords(), k);
 }
 
 }  // namespace dage

@@ -1,0 +1,392 @@
+#include "stages/core/chunks/chunked_run.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+
+#include "base/error.h"
+#include "base/json_file.h"
+#include "base/progress.h"
+#include "export/frames_io.h"
+#include "export/npy_io.h"
+#include "export/prediction_io.h"
+#include "scene/json_utils.h"
+#include "stages/core/chunks/chunk_alignment.h"
+#include "stages/core/chunks/chunk_plan.h"
+#include "stages/core/chunks/loop_closure.h"
+#include "stages/core/chunks/pose_graph.h"
+
+namespace dage {
+namespace fs = std::filesystem;
+namespace {
+
+std::string Stem(const char* prefix, int a, int b = -1) {
+  char buf[64];
+  if (b < 0) std::snprintf(buf, sizeof buf, "%s_%05d", prefix, a);
+  else std::snprintf(buf, sizeof buf, "%s_%05d_%05d", prefix, a, b);
+  return buf;
+}
+
+std::vector<std::string> ReadLines(const std::string& path) {
+  std::vector<std::string> out;
+  std::ifstream in(path);
+  for (std::string line; std::getline(in, line);) out.push_back(line);
+  return out;
+}
+
+// One sub-workspace: the core's prediction for frames idx, computed once. prediction.json is
+// written last, so its presence (with the same frame list) marks a finished unit.
+Prediction SolveUnit(const std::string& dir, const std::vector<Frame>& all, const std::vector<int>& idx, const ChunkSolver& solve,
+                     nlohmann::json* report, double* seconds, bool* reused) {
+  std::vector<std::string> names;
+  for (int i : idx) names.push_back(all[i].name);
+  *reused = false;
+  if (fs::exists(dir + "/prediction.json") && ReadLines(dir + "/frames.txt") == names) {
+    *reused = true;
+    if (fs::exists(dir + "/report.json")) *report = ReadJsonFile(dir + "/report.json");
+    *seconds = report->value("seconds_unit", 0.0);
+    return ReadPrediction(dir);
+  }
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  fs::create_directories(dir);
+  {
+    std::string text;
+    for (const auto& n : names) text += n + "\n";
+    WriteFileAtomically(dir + "/frames.txt", text);
+  }
+  std::vector<Frame> sub;
+  for (int i : idx) {
+    Frame f = all[i];
+    if (f.image.empty()) f.image = LoadFrameImage(f);
+    sub.push_back(std::move(f));
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  nlohmann::json rep = nlohmann::json::object();
+  Prediction p = solve(sub, &rep);
+  *seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (p.frames.size() != idx.size()) Fail(dir, "the core returned " + std::to_string(p.frames.size()) + " frames for " + std::to_string(idx.size()), "report this as a bug");
+  rep["seconds_unit"] = *seconds;
+  WriteJsonFile(dir + "/report.json", rep);
+  WritePrediction(dir, p);
+  *report = rep;
+  return p;
+}
+
+std::vector<int> Range(int b, int e) {
+  std::vector<int> v;
+  for (int i = b; i < e; ++i) v.push_back(i);
+  return v;
+}
+
+std::vector<std::string> NamesOf(const std::vector<Frame>& frames, const std::vector<int>& idx) {
+  std::vector<std::string> out;
+  for (int i : idx) out.push_back(frames[i].name);
+  return out;
+}
+
+nlohmann::json FitJson(const ChunkFit& f) {
+  return {{"method", f.method}, {"frames", f.frames}, {"pairs", f.pairs}, {"median_residual_rel", f.RelativeResidual()},
+          {"inlier_share", f.inlier_share}, {"scale", f.b_to_a.s}, {"ok", f.ok}};
+}
+
+// The chunk holding frame i farthest from its edges.
+int ChunkOf(const std::vector<ChunkRange>& chunks, int i) {
+  int best = -1, margin = -1;
+  for (int c = 0; c < int(chunks.size()); ++c)
+    if (i >= chunks[c].begin && i < chunks[c].end) {
+      const int m = std::min(i - chunks[c].begin, chunks[c].end - 1 - i);
+      if (m > margin) margin = m, best = c;
+    }
+  return best;
+}
+
+// Chunk predictions read back from their sub-workspaces, a few at a time.
+class ChunkCache {
+ public:
+  explicit ChunkCache(std::string work) : work_(std::move(work)) {}
+  const Prediction& Get(int c) {
+    for (auto& [k, p] : held_)
+      if (k == c) return *p;
+    if (held_.size() >= 3) held_.erase(held_.begin());
+    held_.emplace_back(c, std::make_unique<Prediction>(ReadPrediction(work_ + "/" + Stem("chunk", c))));
+    return *held_.back().second;
+  }
+
+ private:
+  std::string work_;
+  std::vector<std::pair<int, std::unique_ptr<Prediction>>> held_;
+};
+
+Pose MovePose(const Sim3& w, const Pose& p) {
+  Pose o;
+  o.R = w.R * p.R;
+  o.t = w(p.t);
+  return o;
+}
+
+}  // namespace
+
+ChunkLayout ResolveChunkLayout(const ChunkOptions& o, int n) {
+  ChunkLayout l;
+  l.size = o.size > 0 ? o.size : n;
+  l.overlap = o.overlap >= 0 ? o.overlap : std::max(1, l.size / 2);
+  l.loop_min_gap = o.loop_min_gap >= 0 ? o.loop_min_gap : l.size;
+  l.loop_nms = o.loop_nms >= 0 ? o.loop_nms : std::max(1, l.size / 4);
+  return l;
+}
+
+nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& opt, const ChunkSolver& solve, const ChunkedRunSetup& setup) {
+  const int n = int(frames.size());
+  const ChunkLayout lay = ResolveChunkLayout(opt, n);
+  const std::vector<ChunkRange> chunks = PlanChunks(n, lay.size, lay.overlap);
+  const int C = int(chunks.size());
+  const bool with_scale = !setup.metric;
+  fs::create_directories(setup.work_dir);
+  nlohmann::json rep;
+  rep["chunk_size"] = lay.size;
+  rep["overlap"] = lay.overlap;
+  rep["alignment"] = with_scale ? "Sim(3)" : "SE(3)";
+  rep["chunks"] = nlohmann::json::array();
+
+  // ---- chunks, each joined to the one before ---------------------------------------------
+  std::vector<Sim3> world_from_chunk(C);
+  std::vector<PoseGraphEdge> edges;
+  std::vector<std::vector<char>> registered(C);
+  std::vector<std::vector<Pose>> chunk_poses(C);
+  std::unique_ptr<Prediction> previous;
+  Progress progress("chunks", C);
+  for (int c = 0; c < C; ++c) {
+    Progress::ThrowIfInterrupted("the chunked reconstruction");
+    nlohmann::json crep;
+    double secs = 0;
+    bool reused = false;
+    auto pred = std::make_unique<Prediction>(
+        SolveUnit(setup.work_dir + "/" + Stem("chunk", c), frames, Range(chunks[c].begin, chunks[c].end), solve, &crep, &secs, &reused));
+    for (const auto& f : pred->frames) registered[c].push_back(f.registered), chunk_poses[c].push_back(f.pose);
+    nlohmann::json cj = {{"index", c}, {"begin", chunks[c].begin}, {"end", chunks[c].end}, {"registered", pred->NumRegistered()},
+                         {"seconds", secs}, {"reused", reused}, {"core_report", crep}};
+    if (c > 0) {
+      const std::vector<int> shared = Range(chunks[c].begin, chunks[c - 1].end);
+      const ChunkFit fit = AlignChunks(*previous, *pred, NamesOf(frames, shared), with_scale, opt);
+      if (!fit.ok)
+        Fail("chunks " + std::to_string(c - 1) + " and " + std::to_string(c) + " (frames " + frames[chunks[c].begin].name + " to " +
+                 frames[chunks[c - 1].end - 1].name + ")",
+             "cannot be joined: " + fit.why, "raise --overlap, or give the core more to work with on these frames");
+      world_from_chunk[c] = world_from_chunk[c - 1] * fit.b_to_a;
+      PoseGraphEdge e;
+      e.a = c - 1, e.b = c, e.b_to_a = fit.b_to_a, e.length = std::max(fit.median_depth, 1e-9);
+      edges.push_back(e);
+      cj["fit_to_previous"] = FitJson(fit);
+    }
+    rep["chunks"].push_back(cj);
+    previous = std::move(pred);
+    progress.Tick();
+  }
+  previous.reset();
+  progress.Done();
+
+  // ---- loops -------------------------------------------------------------------------------
+  rep["loops"] = nlohmann::json::array();
+  ChunkCache cache(setup.work_dir);
+  int accepted = 0;
+  if (opt.loops && C >= 2) {
+    const RetrievalIndex index = BuildRetrievalIndex(frames, opt);
+    const auto candidates = FindLoopCandidates(index, opt.loop_candidates, lay.loop_min_gap, lay.loop_nms, opt.loop_min_similarity, 0);
+    Progress lp("loop candidates", int(candidates.size()));
+    for (const auto& cand : candidates) {
+      Progress::ThrowIfInterrupted("the loop verification");
+      nlohmann::json lj = {{"i", cand.i}, {"j", cand.j}, {"frame_i", frames[cand.i].name}, {"frame_j", frames[cand.j].name},
+                           {"similarity", cand.similarity}, {"normalised_similarity", cand.normalised}};
+      const int A = ChunkOf(chunks, cand.i), B = ChunkOf(chunks, cand.j);
+      auto end_of = [&](int centre, int c) {
+        std::vector<int> e;
+        for (int k = std::max(chunks[c].begin, centre - opt.loop_context); k <= std::min(chunks[c].end - 1, centre + opt.loop_context); ++k) e.push_back(k);
+        return e;
+      };
+      const std::vector<int> ei = end_of(cand.i, A), ej = end_of(cand.j, B);
+      std::string reason;
+      if (A == B) reason = "both ends lie in one chunk";
+      PoseGraphEdge edge;
+      if (reason.empty()) {
+        std::vector<int> loop_frames = ei;
+        loop_frames.insert(loop_frames.end(), ej.begin(), ej.end());
+        nlohmann::json lrep;
+        double secs = 0;
+        bool reused = false;
+        const Prediction L = SolveUnit(setup.work_dir + "/" + Stem("loop", cand.i, cand.j), frames, loop_frames, solve, &lrep, &secs, &reused);
+        lj["seconds"] = secs;
+        std::vector<int> li, lj_local;
+        for (size_t k = 0; k < ei.size(); ++k) li.push_back(int(k));
+        for (size_t k = 0; k < ej.size(); ++k) lj_local.push_back(int(ei.size() + k));
+        int reg_i = 0, reg_j = 0;
+        for (int k : li) reg_i += L.frames[k].registered;
+        for (int k : lj_local) reg_j += L.frames[k].registered;
+        // Do the two ends see one place? Pointmaps: depth-consistent reprojection of the two
+        // centre frames; sparse cores: 3D points observed from both ends.
+        const int ci = int(std::find(ei.begin(), ei.end(), cand.i) - ei.begin()), cj = int(ei.size() + (std::find(ej.begin(), ej.end(), cand.j) - ej.begin()));
+        const double overlap = PointmapOverlap(L.frames[ci], L.frames[cj]);
+        const int shared_points = overlap < 0 ? SharedTrackPoints(L, li, lj_local) : -1;
+        lj["registered_ends"] = {reg_i, reg_j};
+        if (overlap >= 0) lj["overlap"] = overlap;
+        else lj["shared_points"] = shared_points;
+        if (reg_i < 2 || reg_j < 2) {
+          reason = "the core did not place both ends together (" + std::to_string(reg_i) + " and " + std::to_string(reg_j) + " frames registered)";
+        } else if (overlap >= 0 ? overlap < opt.loop_min_overlap : shared_points < 30) {
+          char b[160];
+          if (overlap >= 0) std::snprintf(b, sizeof b, "the ends do not see one place (overlap %.3f < %.3f)", overlap, opt.loop_min_overlap);
+          else std::snprintf(b, sizeof b, "the ends share %d 3D points (< 30)", shared_points);
+          reason = b;
+        } else {
+          const ChunkFit fa = AlignChunks(cache.Get(A), L, NamesOf(frames, ei), with_scale, opt);
+          const ChunkFit fb = AlignChunks(cache.Get(B), L, NamesOf(frames, ej), with_scale, opt);
+          lj["fit_i"] = FitJson(fa);
+          lj["fit_j"] = FitJson(fb);
+          const double worst = std::max(fa.RelativeResidual(), fb.RelativeResidual());
+          if (!fa.ok || !fb.ok) {
+            reason = "a loop end cannot be aligned with its chunk: " + (fa.ok ? fb.why : fa.why);
+          } else if (worst > opt.loop_max_residual) {
+            char b[160];
+            std::snprintf(b, sizeof b, "a loop end disagrees with its chunk (median residual %.4f > %.4f of the depth)", worst, opt.loop_max_residual);
+            reason = b;
+          } else {
+            edge.a = A, edge.b = B;
+            edge.b_to_a = fa.b_to_a * fb.b_to_a.Inverse();  // chunk B -> loop chunk -> chunk A
+            edge.length = std::max(fa.median_depth, 1e-9);
+            edge.robust = true;
+          }
+        }
+      }
+      lj["chunks"] = {A, B};
+      lj["accepted"] = reason.empty();
+      if (!reason.empty()) lj["reason"] = reason;
+      if (reason.empty()) {
+        lj["edge"] = int(edges.size());
+        edges.push_back(edge);
+        ++accepted;
+      }
+      rep["loops"].push_back(lj);
+      lp.Tick();
+    }
+    lp.Done();
+  }
+
+  // ---- pose graph --------------------------------------------------------------------------
+  nlohmann::json pg = {{"edges", edges.size()}, {"loop_edges", accepted}};
+  if (accepted > 0) {
+    PoseGraphOptions po;
+    po.with_scale = with_scale;
+    const PoseGraphResult r = SolvePoseGraph(world_from_chunk, edges, po);
+    world_from_chunk = r.world_from_chunk;
+    pg["iterations"] = r.iterations;
+    pg["edge_error_before"] = r.edge_error_before;
+    pg["edge_error_after"] = r.edge_error_after;
+  }
+  rep["pose_graph"] = pg;
+  rep["world_from_chunk"] = nlohmann::json::array();
+  for (const auto& w : world_from_chunk) {
+    nlohmann::json m = nlohmann::json::array();
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) m.push_back(w.s * w.R(r, k));
+    rep["world_from_chunk"].push_back({{"scale", w.s}, {"sR", m}, {"t", {w.t.x(), w.t.y(), w.t.z()}}});
+  }
+
+  // ---- one prediction, written frame by frame ----------------------------------------------
+  // Each frame comes from the chunk that holds it farthest from an edge among those that
+  // registered it; its map is scaled into the common frame (a similarity scales camera
+  // coordinates too) and written at once.
+  std::vector<int> owner(n, -1), margin(n, -1);
+  for (int c = 0; c < C; ++c)
+    for (int f = chunks[c].begin; f < chunks[c].end; ++f) {
+      if (!registered[c][f - chunks[c].begin]) continue;
+      const int left = c == 0 ? n : f - chunks[c].begin, right = c + 1 == C ? n : chunks[c].end - 1 - f;
+      if (std::min(left, right) > margin[f]) margin[f] = std::min(left, right), owner[f] = c;
+    }
+  Prediction out;
+  std::vector<int> loaded_sparse(C, 0);
+  bool any_sparse = false;
+  fs::create_directories(setup.out_dir);
+  for (int f = 0; f < n; ++f) {
+    FramePrediction fp;
+    fp.name = frames[f].name;
+    fp.original_width = frames[f].width;
+    fp.original_height = frames[f].height;
+    const int c = owner[f];
+    if (c >= 0) {
+      const Prediction& P = cache.Get(c);
+      const Sim3& W = world_from_chunk[c];
+      if (out.core.empty()) {
+        out.core = P.core;
+        out.scale_is_metric = P.scale_is_metric;
+      }
+      const FramePrediction& src = P.frames[f - chunks[c].begin];
+      fp.registered = true;
+      fp.intrinsics = src.intrinsics;
+      fp.original_width = src.original_width;
+      fp.original_height = src.original_height;
+      // The pose: the estimates of every chunk that registered the frame, in the common frame,
+      // averaged with weights that grow away from each chunk's edges (rotations by their chordal
+      // mean), so a frame in an overlap is not left to one chunk's noise.
+      Eigen::Matrix3d Rsum = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d tsum = Eigen::Vector3d::Zero();
+      double wsum = 0;
+      for (int d = 0; d < C; ++d) {
+        if (f < chunks[d].begin || f >= chunks[d].end || !registered[d][f - chunks[d].begin]) continue;
+        const Pose q = MovePose(world_from_chunk[d], chunk_poses[d][f - chunks[d].begin]);
+        const double w = 1.0 + std::min(f - chunks[d].begin, chunks[d].end - 1 - f);
+        Rsum += w * q.R;
+        tsum += w * q.t;
+        wsum += w;
+      }
+      fp.pose.R = NearestRotation(Rsum);
+      fp.pose.t = tsum / wsum;
+      if (!src.points.empty()) {
+        char stem[32];
+        std::snprintf(stem, sizeof stem, "%05d", f);
+        fp.points_path = setup.out_dir + "/" + stem + ".points.npy";
+        fp.confidence_path = setup.out_dir + "/" + stem + ".conf.npy";
+        cv::Mat pts = src.points * W.s;
+        WriteMatNpy(fp.points_path, pts);
+        WriteMatNpy(fp.confidence_path, src.confidence);
+      }
+      // The chunk's sparse points, observed in the frames it gives the result (once per chunk).
+      if (!loaded_sparse[c] && !P.sparse.Empty()) {
+        loaded_sparse[c] = 1;
+        any_sparse = true;
+        out.sparse.keypoints.resize(n);
+        for (const auto& sp : P.sparse.points) {
+          SparsePoint q = sp;
+          q.track.clear();
+          for (const auto& te : sp.track) {
+            const int g = chunks[c].begin + te.frame;
+            if (owner[g] == c) q.track.push_back({g, te.keypoint});
+          }
+          if (q.track.size() < 2) continue;
+          q.xyz = W(sp.xyz);
+          out.sparse.points.push_back(std::move(q));
+        }
+        for (int g = chunks[c].begin; g < chunks[c].end; ++g)
+          if (owner[g] == c && size_t(g - chunks[c].begin) < P.sparse.keypoints.size()) out.sparse.keypoints[g] = P.sparse.keypoints[g - chunks[c].begin];
+      }
+    }
+    out.frames.push_back(std::move(fp));
+  }
+  if (out.core.empty()) Fail(setup.work_dir, "no chunk registered any frame", "check the input frames");
+  if (any_sparse) out.sparse.keypoints.resize(n);
+  // The scene scale of the first chunk (the gauge): metric for a metric core.
+  out.metric_scale = cache.Get(0).metric_scale;
+  WritePrediction(setup.out_dir, out, /*reference_maps=*/true);
+  rep["frame_chunk"] = owner;
+  rep["registered"] = out.NumRegistered();
+  rep["loops_accepted"] = accepted;
+  rep["loops_rejected"] = int(rep["loops"].size()) - accepted;
+  return rep;
+}
+
+}  // namespace dage

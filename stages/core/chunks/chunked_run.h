@@ -1,0 +1,37 @@
+// A long sequence reconstructed in overlapping chunks by any core: each chunk is a sub-workspace
+// solved by the core on its own (and reused when a killed run is resumed), consecutive chunks are
+// joined by Sim(3) over their shared frames (SE(3) for a metric core), loops found by retrieval
+// are verified by a loop chunk around both ends, and a Sim(3) pose graph gives one trajectory.
+// The result is one prediction, written frame by frame, so memory is bounded by a chunk.
+#pragma once
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "scene/frame.h"
+#include "scene/prediction.h"
+#include "stages/core/chunks/chunk_options.h"
+
+namespace dage {
+
+// Solves a set of frames (images loaded) as the core would solve a whole sequence; report gets
+// the core's own report.
+using ChunkSolver = std::function<Prediction(const std::vector<Frame>& frames, nlohmann::json* report)>;
+
+struct ChunkedRunSetup {
+  std::string work_dir;  // the chunks' sub-workspaces: kept across an interrupted run
+  std::string out_dir;   // prediction.json and the maps of the joined result
+  bool metric = false;   // the core's scale is metric: chunks are joined by SE(3)
+};
+
+// The chunk size and overlap after the options' automatic values (-1, 0) are resolved.
+struct ChunkLayout {
+  int size = 0, overlap = 0, loop_min_gap = 0, loop_nms = 0;
+};
+ChunkLayout ResolveChunkLayout(const ChunkOptions& options, int num_frames);
+
+// frames: without images (each chunk loads its own). Returns the chunk graph for core/report.json.
+nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& options, const ChunkSolver& solve, const ChunkedRunSetup& setup);
+
+}  // namespace dage

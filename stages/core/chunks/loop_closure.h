@@ -1,0 +1,41 @@
+// Loop candidates of a long sequence from image retrieval, and the geometric test that a loop
+// chunk must pass before its edge enters the pose graph.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "scene/frame.h"
+#include "scene/prediction.h"
+#include "stages/core/chunks/chunk_options.h"
+
+namespace dage {
+
+// Bag-of-words of every frame over a vocabulary trained on a sample of the frames (images are
+// loaded one at a time and only their words kept, so memory stays small for long sequences).
+struct RetrievalIndex {
+  std::vector<std::vector<int>> words;
+  int num_words = 0;
+};
+RetrievalIndex BuildRetrievalIndex(const std::vector<Frame>& frames, const ChunkOptions& options);
+
+struct LoopCandidate {
+  int i = 0, j = 0;         // frame indices, i < j
+  float similarity = 0;     // tf-idf score of (i, j)
+  float normalised = 0;     // over the score of i with its next frame (DBoW2's normalisation)
+};
+
+// Pairs at least min_gap frames apart among each frame's most similar frames, normalised by the
+// frame's similarity to its successor, at least min_similarity, then non-maximum suppressed (a
+// stronger pair within nms frames at both ends wins); at most max_loops, strongest first.
+std::vector<LoopCandidate> FindLoopCandidates(const RetrievalIndex& index, int candidates_per_frame, int min_gap, int nms, double min_similarity,
+                                              int max_loops);
+
+// Share of frame b's points that frame a sees at a consistent depth (within depth_tolerance,
+// relative), using the poses and pointmaps of one prediction; the larger of both directions.
+// -1 when either frame has no pointmap.
+double PointmapOverlap(const FramePrediction& a, const FramePrediction& b, double depth_tolerance = 0.05);
+
+// Sparse points of a prediction observed in at least one frame of each list.
+int SharedTrackPoints(const Prediction& p, const std::vector<int>& frames_a, const std::vector<int>& frames_b);
+
+}  // namespace dage
