@@ -25,3 +25,6 @@ target_link_libraries(matching_scale PRIVATE dage_core_classical dage_datasets s
 add_executable(lens_collection lens_collection.cc)
 target_link_libraries(lens_collection PRIVATE dage_undistortion dage_core_classical dage_datasets dage_eval dage_formats dage_bench_colmap spdlog::spdlog)
 target_compile_definitions(lens_collection PRIVATE DAGE_BENCH_SHARED_DIR="${DAGE_SHARED_DIR}")
+# Chunked reconstruction of a long loop with the ground-truth test core: time and peak memory per frame count.
+add_executable(chunked_sequence chunked_sequence.cc)
+target_link_libraries(chunked_sequence PRIVATE dage_ground_truth_core dage_chunks dage_datasets dage_formats dage_fusion)

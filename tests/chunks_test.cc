@@ -11,6 +11,7 @@
 #include "base/json_file.h"
 #include "datasets/synthetic_scene.h"
 #include "export/prediction_io.h"
+#include "scene/json_utils.h"
 #include "fusion/alignment.h"
 #include "stages/core/chunks/chunk_plan.h"
 #include "stages/core/chunks/chunked_run.h"
@@ -230,6 +231,36 @@ TEST(ChunkedRun, AMetricCoreIsJoinedBySe3AndAResumedRunReusesEveryChunk) {
   ASSERT_EQ(p1.frames.size(), p2.frames.size());
   for (size_t i = 0; i < p1.frames.size(); ++i) EXPECT_LT((p1.frames[i].pose.t - p2.frames[i].pose.t).norm(), 1e-12);
   EXPECT_LE(first.rmse, 2.0 * first.floor);
+}
+
+}  // namespace
+}  // namespace dage
+
+namespace dage {
+namespace {
+
+// The classical core through the whole pipeline in chunks (sparse and dense), on a synthetic
+// orbit with the camera known: every frame registered, poses close to one pass, fuse/export/eval run on the result,
+// the chunk graph in core/report.json, and the chunks' scratch gone once the stage is done.
+TEST(ChunkedPipeline, TheClassicalCoreInChunksRunsEveryStageOnTheJoinedResult) {
+  const std::string dir = test::CachedSceneDir(320, 240, 24);
+  test::TempDir t("chunks-pipeline");
+  std::string out;
+  const int rc = test::RunDage("reconstruct " + dir + "/images -o " + (t / "ws") + " --gt " + dir +
+                                   " --chunk 10 --overlap 4 --mesh none --format colmap-txt --PatchMatch.scale 0.5 --intrinsics 262.5,262.5,159.5,119.5",
+                               &out);
+  ASSERT_EQ(rc, 0) << out;
+  const auto rep = ReadJsonFile(t / "ws/core/report.json");
+  ASSERT_TRUE(rep["chunked"].get<bool>());
+  EXPECT_EQ(rep["chunk_graph"]["chunks"].size(), 4u);
+  const auto s = ReadJsonFile(t / "ws/eval/summary.json");
+  std::printf("classical in chunks: registered %d, ATE RMSE / extent %.5f\n", s["poses"]["registered"].get<int>(),
+              s["poses"]["ate_rmse_rel_extent"].get<double>());
+  EXPECT_EQ(s["poses"]["registered"].get<int>(), 24);
+  // One pass gives about 0.02 % here; chunks of 10 frames cannot see as far (0.07 % measured).
+  EXPECT_LT(s["poses"]["ate_rmse_rel_extent"].get<double>(), 0.0015);
+  EXPECT_FALSE(std::filesystem::exists(t / "ws/core.work"));
+  EXPECT_TRUE(std::filesystem::exists(t / "ws/export/sparse_txt/0/points3D.txt"));
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include "base/atomic_file.h"
 #include "base/error.h"
 #include "export/prediction_io.h"
+#include "scene/json_utils.h"
 #include "stages/core/dage/dage_model.h"
 #include "stages/core/dage/focal_shift.h"
 #include "export/colmap_model.h"
@@ -572,4 +573,32 @@ TEST(DageNet, ReusingAllocatorHandsFreedBlocksOutAgain) {
   at::Tensor small = at::ones({16}, at::kFloat);  // below the cached size: not counted
   EXPECT_EQ(ScopedReusingAllocator::Stats().misses, s1.misses);
   EXPECT_EQ(small.sum().item<float>(), 16.f);
+}
+
+// The DAGE core in chunks (metric: joined by SE(3)) through every stage, tiny golden weights.
+TEST(DageCore, AChunkedRunFillsTheOutputContractThroughEveryStage) {
+  DAGE_REQUIRE_SHARED("dage/tiny-weights.safetensors");
+  DAGE_REQUIRE_SHARED("datasets/templeSparseRing");
+  TempDir tmp("dage-chunked");
+  const std::string ds = SharedDir() + "/datasets/templeSparseRing";
+  std::string out;
+  const int rc = RunDage("reconstruct " + ds + " -o " + (tmp / "ws") + " --max-frames 8 --core dage --config " + Golden("tiny-config.json") +
+                             " --section tiny --weights " + Golden("tiny-weights.safetensors") + " --hr-tokens 300 --chunk 4 --overlap 2 --format ply --gt " + ds,
+                         &out);
+  ASSERT_EQ(rc, 0) << out;
+  const Prediction pred = ReadPrediction(tmp / "ws/core");
+  ASSERT_EQ(pred.frames.size(), 8u);
+  EXPECT_TRUE(pred.scale_is_metric);
+  for (const auto& f : pred.frames) {
+    EXPECT_TRUE(f.registered);
+    EXPECT_EQ(f.points.cols, 280);
+    EXPECT_TRUE(f.pose.R.allFinite() && f.pose.t.allFinite());
+  }
+  const auto rep = ReadJsonFile(tmp / "ws/core/report.json");
+  EXPECT_EQ(rep["chunk_graph"]["alignment"], "SE(3)");
+  EXPECT_EQ(rep["chunk_graph"]["chunks"].size(), 3u);
+  EXPECT_TRUE(std::filesystem::exists(tmp / "ws/fuse/cloud.ply"));
+  EXPECT_TRUE(std::filesystem::exists(tmp / "ws/mesh/mesh.ply"));
+  const auto summary = ReadJsonFile(tmp / "ws/eval/summary.json");
+  EXPECT_EQ(summary["poses"]["registered"].get<int>(), 8);
 }

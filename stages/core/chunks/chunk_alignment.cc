@@ -67,7 +67,8 @@ void TrackPairs(const Prediction& a, int ia, const Prediction& b, int ib, Pairs&
     if (!(z > 0)) continue;
     out.dst.push_back(xa);
     out.src.push_back(xb);
-    out.weight.push_back(1.0);
+    // A point seen from more views is better triangulated in both chunks.
+    out.weight.push_back(double(std::min(a.sparse.points[pa].track.size(), b.sparse.points[it->second].track.size())) - 1.0);
     out.depth_a.push_back(z);
   }
 }
@@ -127,13 +128,15 @@ ChunkFit AlignChunks(const Prediction& a, const Prediction& b, const std::vector
     fb.push_back(&b.frames[ib]);
     idx.emplace_back(ia, ib);
   }
+  // Shared tracks are exact correspondences (the same keypoint of the same image); dense maps
+  // are the fallback for cores without tracks.
   Pairs pairs;
-  std::string method = "pointmaps";
-  for (size_t k = 0; k < fa.size(); ++k) PointmapPairs(*fa[k], *fb[k], opt.max_points_per_frame, pairs);
+  std::string method = "tracks";
+  for (const auto& [ia, ib] : idx) TrackPairs(a, ia, b, ib, pairs);
   if (pairs.src.size() < 100) {
     pairs = Pairs{};
-    method = "tracks";
-    for (const auto& [ia, ib] : idx) TrackPairs(a, ia, b, ib, pairs);
+    method = "pointmaps";
+    for (size_t k = 0; k < fa.size(); ++k) PointmapPairs(*fa[k], *fb[k], opt.max_points_per_frame, pairs);
   }
   if (pairs.src.size() < 20) return FitPoses(fa, fb, with_scale);
 

@@ -25,9 +25,10 @@ struct ChunkFit {
 };
 
 // Aligns chunk b onto chunk a over the frames both hold (by name). The pairs are, in order of
-// preference: the two pointmaps of each shared frame pixel by pixel (weights sqrt(c_a c_b), the
-// least confident confidence_quantile left out), 3D points that both chunks observe at the same
-// keypoint of a shared frame, or the shared frames' poses (rotation mean, centre spread). The fit
+// preference: 3D points that both chunks observe at the same keypoint of a shared frame
+// (weighted by the shorter track), the two pointmaps of each shared frame pixel by pixel
+// (weights sqrt(c_a c_b), the least confident confidence_quantile left out), or the shared
+// frames' poses (rotation mean, centre spread). The fit
 // is Umeyama with Huber IRLS; with_scale false gives SE(3) for metric cores.
 ChunkFit AlignChunks(const Prediction& a, const Prediction& b, const std::vector<std::string>& shared, bool with_scale, const ChunkOptions& options);
 

@@ -19,7 +19,7 @@ struct PoseGraphEdge {
 
 struct PoseGraphOptions {
   bool with_scale = true;     // false: SE(3) (metric cores), scales held at 1
-  double huber_delta = 0.05;  // robust edges: residual (radians, log-scale, relative translation) where the loss turns linear
+  double huber_delta = 0.01;  // robust edges: residual (radians, log-scale, relative translation) where the loss turns linear
   int max_iterations = 100;
 };
 
