@@ -75,9 +75,10 @@ int main(int argc, char** argv) {
   const auto t0 = std::chrono::steady_clock::now();
   const auto rep = RunChunked(fr, o, MakeGroundTruthCore(scene, {}), {ws + "/work", ws + "/out", false});
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double peak = PeakRssMiB();  // before the prediction is read back for scoring
   const double rmse = CentreRmse(ReadPrediction(ws + "/out"), gt);
   std::printf("frames %d  chunks %zu  loops %s  accepted %d/%zu  seconds %.1f  (%.1f ms/frame)  peak RSS %.0f MiB (before the run %.0f)  centre RMSE %.4f m\n",
               frames, rep["chunks"].size(), loops ? "on" : "off", rep["loops_accepted"].get<int>(), rep["loops"].size(), secs, 1000 * secs / frames,
-              PeakRssMiB(), rss0, rmse);
+              peak, rss0, rmse);
   return 0;
 }
