@@ -3,6 +3,8 @@
 #include <Eigen/Core>
 #include <vector>
 
+#include "scene/pose.h"
+
 namespace dage {
 
 struct Sim3 {
@@ -26,6 +28,15 @@ struct Sim3 {
     return c;
   }
 };
+
+// A camera-to-world pose carried by T into T's target frame (the camera's own axes are kept:
+// a similarity scales the camera coordinates, which the pose does not hold).
+inline Pose MovePose(const Sim3& T, const Pose& p) {
+  Pose o;
+  o.R = T.R * p.R;
+  o.t = T(p.t);
+  return o;
+}
 
 // Finds T minimising sum |dst_i - T(src_i)|^2. with_scale=false gives SE(3) (s = 1).
 // Needs at least 3 non-collinear points; returns identity otherwise.

@@ -70,8 +70,7 @@ ChunkSolver MakeGroundTruthCore(const std::string& dir, const GroundTruthCoreNoi
       fp.original_width = frames[k].width;
       fp.original_height = frames[k].height;
       fp.intrinsics = gt->intrinsics[i];
-      fp.pose.R = T.R * P.R;
-      fp.pose.t = T(P.t);
+      fp.pose = MovePose(T, P);
       std::string depth_path = gt->image_paths[i];
       depth_path.replace(depth_path.rfind("/images/"), 8, "/depth/");
       depth_path.replace(depth_path.rfind('.'), std::string::npos, ".npy");

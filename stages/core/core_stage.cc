@@ -48,13 +48,13 @@ class CoreStage : public Stage {
     if (o_.chunks.size < 0) Fail("--chunk", "must be 0 (automatic) or a frame count", "pass --chunk N");
   }
   void Run(const StageContext& ctx) override {
-    const bool chunked = ChunkSizeFor(ctx) > 0;
     // A chunked run loads each chunk's images when it solves it, not the whole sequence.
-    const auto frames = LoadFrames(ctx.StageDir("ingest"), /*with_images=*/!chunked);
+    auto frames = LoadFrames(ctx.StageDir("ingest"), /*with_images=*/false);
+    const int chunk_size = ChunkSizeFor(int(frames.size()));
     nlohmann::json rep;
-    if (chunked) {
+    if (chunk_size > 0) {
       ChunkOptions co = o_.chunks;
-      co.size = ChunkSizeFor(ctx);
+      co.size = chunk_size;
       ChunkedRunSetup setup{ctx.work_dir, ctx.out_dir, o_.type == "dage"};
       nlohmann::json graph = RunChunked(frames, co, [this](const std::vector<Frame>& f, nlohmann::json* r) { return Solve(f, r); }, setup);
       rep = {{"core", o_.type}, {"chunked", true}, {"registered", graph["registered"]}, {"unregistered", int(frames.size()) - graph["registered"].get<int>()},
@@ -62,6 +62,7 @@ class CoreStage : public Stage {
       WriteJsonFile(ctx.out_dir + "/report.json", rep);
       return;
     }
+    for (auto& f : frames) f.image = LoadFrameImage(f);
     const Prediction pred = Solve(frames, &rep);
     WritePrediction(ctx.out_dir, pred);
     WriteJsonFile(ctx.out_dir + "/report.json", rep);
@@ -70,8 +71,7 @@ class CoreStage : public Stage {
  private:
   // Frames per chunk, or 0 for one pass: as given, else automatic (the DAGE core when one pass
   // would exceed the memory budget).
-  int ChunkSizeFor(const StageContext& ctx) const {
-    const int n = int(LoadFrames(ctx.StageDir("ingest"), false).size());
+  int ChunkSizeFor(int n) const {
     if (o_.chunks.size > 0) return n > o_.chunks.size ? o_.chunks.size : 0;
     if (o_.type != "dage") return 0;
     const int fit = DageFramesWithinMemory(o_.dage, o_.chunks.max_memory_gib);

@@ -19,12 +19,6 @@ double Rmse(const std::vector<double>& v) {
   for (double x : v) s += x * x;
   return std::sqrt(s / v.size());
 }
-Pose ScaledPose(const Pose& p, const Sim3& T) {
-  Pose o;
-  o.R = T.R * p.R;
-  o.t = T(p.t);
-  return o;
-}
 }  // namespace
 
 TrajectoryMetrics EvaluateTrajectory(const std::vector<Pose>& est, const std::vector<Pose>& gt, bool with_scale) {
@@ -41,7 +35,7 @@ TrajectoryMetrics EvaluateTrajectory(const std::vector<Pose>& est, const std::ve
   std::vector<Pose> al(n);
   double sum = 0;
   for (size_t i = 0; i < n; ++i) {
-    al[i] = ScaledPose(est[i], m.alignment);
+    al[i] = MovePose(m.alignment, est[i]);
     const double e = (al[i].t - gt[i].t).norm();
     m.position_errors.push_back(e);
     sum += e;

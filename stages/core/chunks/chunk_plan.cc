@@ -24,11 +24,12 @@ std::vector<ChunkRange> PlanChunks(int n, int size, int overlap) {
   return out;
 }
 
-std::vector<int> OwnerChunks(const std::vector<ChunkRange>& chunks, int n) {
+std::vector<int> OwnerChunks(const std::vector<ChunkRange>& chunks, int n, const std::function<bool(int, int)>& usable) {
   std::vector<int> owner(n, -1);
   std::vector<int> margin(n, -1);
   for (int c = 0; c < int(chunks.size()); ++c)
     for (int f = chunks[c].begin; f < chunks[c].end; ++f) {
+      if (usable && !usable(c, f)) continue;
       // The first chunk's start and the last chunk's end are not edges anyone shares.
       const int left = c == 0 ? n : f - chunks[c].begin, right = c + 1 == int(chunks.size()) ? n : chunks[c].end - 1 - f;
       const int m = std::min(left, right);

@@ -1,5 +1,6 @@
 // How a sequence of frames is cut into overlapping chunks.
 #pragma once
+#include <functional>
 #include <vector>
 
 namespace dage {
@@ -14,8 +15,9 @@ struct ChunkRange {
 // (so it shares more than `overlap` with the one before). One chunk when n <= size.
 std::vector<ChunkRange> PlanChunks(int n, int size, int overlap);
 
-// The chunk a frame's output is taken from: of the chunks holding it, the one where it lies
-// farthest from an edge (so each overlap is split in the middle).
-std::vector<int> OwnerChunks(const std::vector<ChunkRange>& chunks, int n);
+// The chunk a frame's output is taken from: of the chunks holding it (and, when given, for which
+// usable(chunk, frame) holds), the one where it lies farthest from an edge (so each overlap is
+// split in the middle); -1 where none qualifies.
+std::vector<int> OwnerChunks(const std::vector<ChunkRange>& chunks, int n, const std::function<bool(int chunk, int frame)>& usable = {});
 
 }  // namespace dage

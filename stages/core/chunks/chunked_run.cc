@@ -124,13 +124,6 @@ class ChunkCache {
   std::vector<std::pair<int, std::unique_ptr<Prediction>>> held_;
 };
 
-Pose MovePose(const Sim3& w, const Pose& p) {
-  Pose o;
-  o.R = w.R * p.R;
-  o.t = w(p.t);
-  return o;
-}
-
 }  // namespace
 
 ChunkLayout ResolveChunkLayout(const ChunkOptions& o, int n) {
@@ -301,13 +294,7 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
   // Each frame comes from the chunk that holds it farthest from an edge among those that
   // registered it; its map is scaled into the common frame (a similarity scales camera
   // coordinates too) and written at once.
-  std::vector<int> owner(n, -1), margin(n, -1);
-  for (int c = 0; c < C; ++c)
-    for (int f = chunks[c].begin; f < chunks[c].end; ++f) {
-      if (!registered[c][f - chunks[c].begin]) continue;
-      const int left = c == 0 ? n : f - chunks[c].begin, right = c + 1 == C ? n : chunks[c].end - 1 - f;
-      if (std::min(left, right) > margin[f]) margin[f] = std::min(left, right), owner[f] = c;
-    }
+  const std::vector<int> owner = OwnerChunks(chunks, n, [&](int c, int f) { return registered[c][f - chunks[c].begin] != 0; });
   Prediction out;
   std::vector<int> loaded_sparse(C, 0);
   bool any_sparse = false;

@@ -46,12 +46,13 @@ std::vector<LoopCandidate> FindLoopCandidates(const RetrievalIndex& index, int k
   const int n = int(index.words.size());
   std::vector<LoopCandidate> all;
   if (n < 2) return all;
-  const auto similar = MostSimilarByWords(index.words, index.num_words, k, min_gap);
+  const BowVectors vectors = TfIdfVectors(index.words, index.num_words);
+  const auto similar = MostSimilarByVectors(vectors, index.num_words, k, min_gap);
   // Each frame's score with its successor (its predecessor for the last): what an image that
   // surely overlaps scores, so a loop's score is read against the frame's own texture.
   std::vector<std::pair<int, int>> next;
   for (int i = 0; i < n; ++i) next.emplace_back(i, i + 1 < n ? i + 1 : i - 1);
-  const std::vector<float> reference = PairSimilarities(index.words, index.num_words, next);
+  const std::vector<float> reference = PairSimilarities(vectors, next);
   for (int i = 0; i < n; ++i)
     for (const auto& [j, s] : similar[i]) {
       if (j <= i) continue;  // each pair once (its smaller index ranks it)

@@ -137,10 +137,7 @@ std::vector<int> WordsOf(const cv::Mat& descriptors, const VocabularyTree& tree)
   return w;
 }
 
-namespace {
-
-// tf-idf weighted, L2-normalised bag-of-words vectors (sorted by word) of every image.
-std::vector<std::vector<std::pair<int, float>>> TfIdfVectors(const std::vector<std::vector<int>>& words, int num_words) {
+BowVectors TfIdfVectors(const std::vector<std::vector<int>>& words, int num_words) {
   const int n = int(words.size());
   std::vector<std::unordered_map<int, float>> tf(n);
   for (int i = 0; i < n; ++i)
@@ -165,11 +162,8 @@ std::vector<std::vector<std::pair<int, float>>> TfIdfVectors(const std::vector<s
   return vec;
 }
 
-}  // namespace
-
-std::vector<std::vector<std::pair<int, float>>> MostSimilarByWords(const std::vector<std::vector<int>>& words, int num_words, int k, int min_index_gap) {
-  const int n = int(words.size());
-  const auto vec = TfIdfVectors(words, num_words);
+std::vector<std::vector<std::pair<int, float>>> MostSimilarByVectors(const BowVectors& vec, int num_words, int k, int min_index_gap) {
+  const int n = int(vec.size());
   // An inverted file per word of (image, weight).
   std::vector<std::vector<std::pair<int, float>>> inverted(num_words);
   for (int i = 0; i < n; ++i)
@@ -190,8 +184,7 @@ std::vector<std::vector<std::pair<int, float>>> MostSimilarByWords(const std::ve
   return out;
 }
 
-std::vector<float> PairSimilarities(const std::vector<std::vector<int>>& words, int num_words, const std::vector<std::pair<int, int>>& pairs) {
-  const auto vec = TfIdfVectors(words, num_words);
+std::vector<float> PairSimilarities(const BowVectors& vec, const std::vector<std::pair<int, int>>& pairs) {
   std::vector<float> out;
   for (const auto& [i, j] : pairs) {
     // Both vectors are sorted by word: a merge.
@@ -211,7 +204,7 @@ std::vector<std::vector<std::pair<int, float>>> MostSimilarImages(const std::vec
   std::vector<std::vector<int>> words(feats.size());
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < int(feats.size()); ++i) words[i] = WordsOf(feats[i].descriptors, tree);
-  return MostSimilarByWords(words, tree.NumWords(), k);
+  return MostSimilarByVectors(TfIdfVectors(words, tree.NumWords()), tree.NumWords(), k);
 }
 
 }  // namespace dage

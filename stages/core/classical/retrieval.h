@@ -43,14 +43,17 @@ std::vector<std::vector<std::pair<int, float>>> MostSimilarImages(const std::vec
 // The words of an image's descriptors (rows, CV_32F).
 std::vector<int> WordsOf(const cv::Mat& descriptors, const VocabularyTree& tree);
 
-// The same ranking from the images' words: tf-idf vectors over num_words words scored through an
-// inverted file. Images closer than min_index_gap in index (|i - j| < gap) are not ranked, so a
-// sequence's loop candidates are not drowned by its neighbours.
-std::vector<std::vector<std::pair<int, float>>> MostSimilarByWords(const std::vector<std::vector<int>>& words, int num_words, int k,
-                                                                   int min_index_gap = 1);
+// tf-idf weighted, L2-normalised bag-of-words vectors of images from their words (sorted by word).
+using BowVectors = std::vector<std::vector<std::pair<int, float>>>;
+BowVectors TfIdfVectors(const std::vector<std::vector<int>>& words, int num_words);
 
-// tf-idf similarity of image pairs (i, j) from the same words: the scores MostSimilarByWords ranks.
-std::vector<float> PairSimilarities(const std::vector<std::vector<int>>& words, int num_words, const std::vector<std::pair<int, int>>& pairs);
+// The same ranking from the images' vectors, scored through an inverted file. Images closer than
+// min_index_gap in index (|i - j| < gap) are not ranked, so a sequence's loop candidates are not
+// drowned by its neighbours.
+std::vector<std::vector<std::pair<int, float>>> MostSimilarByVectors(const BowVectors& vectors, int num_words, int k, int min_index_gap = 1);
+
+// Similarity of image pairs (i, j): the scores MostSimilarByVectors ranks.
+std::vector<float> PairSimilarities(const BowVectors& vectors, const std::vector<std::pair<int, int>>& pairs);
 
 // A vocabulary for these images: descriptors sampled evenly (at most sample_size), then trained.
 VocabularyTree TrainVocabulary(const std::vector<ImageFeatures>& feats, int branching, int depth, int sample_size, uint32_t seed);
