@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "datasets/synthetic_scene.h"
+#include "base/path_exists.h"
 #include "base/atomic_file.h"
 #include "base/error.h"
 #include "export/image_io.h"
@@ -116,7 +117,7 @@ GroundTruth Load7Scenes(const std::string& dir, const SelectOptions& sel) {
   Eigen::Matrix3d K;
   K << 585, 0, 320, 0, 585, 240, 0, 0, 1;
   const std::string kfile = dir + "/camera-intrinsics.txt";
-  if (fs::exists(kfile)) {
+  if (PathExists(kfile)) {
     std::ifstream f(kfile);
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c)
@@ -127,8 +128,8 @@ GroundTruth Load7Scenes(const std::string& dir, const SelectOptions& sel) {
   for (size_t i = 0; i < stems.size(); ++i) {
     if (!InRange(int(i), sel)) continue;
     std::string img = dir + "/" + stems[i] + ".color.jpg";
-    if (!fs::exists(img)) img = dir + "/" + stems[i] + ".color.png";
-    if (!fs::exists(img)) Fail(dir + "/" + stems[i] + ".color.jpg", "missing", "every pose needs its colour image");
+    if (!PathExists(img)) img = dir + "/" + stems[i] + ".color.png";
+    if (!PathExists(img)) Fail(dir + "/" + stems[i] + ".color.jpg", "missing", "every pose needs its colour image");
     std::ifstream pf(dir + "/" + stems[i] + ".pose.txt");
     Eigen::Matrix4d m;
     for (int r = 0; r < 4; ++r)
@@ -170,7 +171,7 @@ GroundTruth LoadTum(const std::string& dir, const SelectOptions& sel) {
     return out;
   };
   const auto rgb = read_list("rgb.txt");
-  const auto depth = fs::exists(dir + "/depth.txt") ? read_list("depth.txt") : decltype(rgb){};
+  const auto depth = PathExists(dir + "/depth.txt") ? read_list("depth.txt") : decltype(rgb){};
   const auto gtp = read_list("groundtruth.txt");
   if (rgb.empty() || gtp.empty()) Fail(dir, "rgb.txt or groundtruth.txt is empty", "give a TUM RGB-D folder");
   auto nearest = [](const auto& list, double t) {
@@ -184,7 +185,7 @@ GroundTruth LoadTum(const std::string& dir, const SelectOptions& sel) {
   };
   Eigen::Matrix3d K;
   K << 525, 0, 319.5, 0, 525, 239.5, 0, 0, 1;  // TUM's default ROS intrinsics
-  if (fs::exists(dir + "/intrinsics.txt")) {
+  if (PathExists(dir + "/intrinsics.txt")) {
     std::ifstream f(dir + "/intrinsics.txt");
     double fx, fy, cx, cy;
     if (f >> fx >> fy >> cx >> cy) K << fx, 0, cx, 0, fy, cy, 0, 0, 1;
@@ -215,7 +216,7 @@ GroundTruth LoadTum(const std::string& dir, const SelectOptions& sel) {
     gt.image_paths.push_back(img);
     Intrinsics in;
     in.width = 640; in.height = 480;
-    if (fs::exists(img)) in = IntrinsicsFromImage(img, K);
+    if (PathExists(img)) in = IntrinsicsFromImage(img, K);
     else { in.fx = K(0, 0); in.fy = K(1, 1); in.cx = K(0, 2); in.cy = K(1, 2); }
     gt.intrinsics.push_back(in);
     gt.poses.push_back(p);
@@ -250,7 +251,7 @@ static void ReadCamTxt(const std::string& path, Eigen::Matrix4d* extr, Eigen::Ma
 
 GroundTruth LoadDtuMvsnet(const std::string& dir, const SelectOptions& sel) {
   std::string cams = dir + "/Cameras";
-  if (!fs::exists(cams)) cams = dir + "/cams";
+  if (!PathExists(cams)) cams = dir + "/cams";
   std::vector<std::string> files;
   for (const auto& e : fs::directory_iterator(cams))
     if (e.path().string().find("_cam.txt") != std::string::npos) files.push_back(e.path().string());
@@ -258,7 +259,7 @@ GroundTruth LoadDtuMvsnet(const std::string& dir, const SelectOptions& sel) {
   if (files.empty()) Fail(cams, "has no *_cam.txt files", "give a DTU folder in the MVSNet layout");
   std::vector<std::string> imgs;
   for (const char* sub : {"images", "Rectified", "image"}) {
-    if (!fs::exists(dir + "/" + std::string(sub))) continue;
+    if (!PathExists(dir + "/" + std::string(sub))) continue;
     for (const auto& e : fs::directory_iterator(dir + "/" + std::string(sub)))
       if (HasImageExtension(e.path().string())) imgs.push_back(e.path().string());
     break;
@@ -281,7 +282,7 @@ GroundTruth LoadDtuMvsnet(const std::string& dir, const SelectOptions& sel) {
     gt.poses.push_back(Pose::FromWorldToCamera(E.topLeftCorner<3, 3>(), E.topRightCorner<3, 1>()));
   }
   for (const char* ref : {"/stl.ply", "/gt.ply", "/points.ply"})
-    if (fs::exists(dir + ref)) gt.surface = ReadPlyCloud(dir + ref);
+    if (PathExists(dir + ref)) gt.surface = ReadPlyCloud(dir + ref);
   return gt;
 }
 
@@ -330,7 +331,7 @@ GroundTruth LoadDtuNeus(const std::string& dir, const SelectOptions& sel) {
   auto arrays = ReadNpz(npz);
   std::vector<std::string> imgs;
   for (const char* sub : {"image", "images"}) {
-    if (!fs::exists(dir + "/" + std::string(sub))) continue;
+    if (!PathExists(dir + "/" + std::string(sub))) continue;
     for (const auto& e : fs::directory_iterator(dir + "/" + std::string(sub)))
       if (HasImageExtension(e.path().string())) imgs.push_back(e.path().string());
     break;
@@ -378,7 +379,7 @@ GroundTruth LoadTransformsJson(const std::string& path, const SelectOptions& sel
       std::string img = dir + "/" + fp;
       if (!fs::path(fp).has_extension())
         for (const char* ext : {".png", ".jpg"})
-          if (fs::exists(img + ext)) { img += ext; break; }
+          if (PathExists(img + ext)) { img += ext; break; }
       Eigen::Matrix4d m;
       for (int r = 0; r < 4; ++r)
         for (int c = 0; c < 4; ++c) m(r, c) = f.at("transform_matrix").at(r).at(c).get<double>();
@@ -388,7 +389,7 @@ GroundTruth LoadTransformsJson(const std::string& path, const SelectOptions& sel
       Intrinsics in;
       in.width = f.value("w", j.value("w", 0));
       in.height = f.value("h", j.value("h", 0));
-      if ((in.width == 0 || in.height == 0) && fs::exists(img)) {
+      if ((in.width == 0 || in.height == 0) && PathExists(img)) {
         const ImageHeader h = ReadImageHeader(img);
         in.width = h.width;
         in.height = h.height;
@@ -440,7 +441,7 @@ GroundTruth LoadPlainPoses(const std::string& path, const SelectOptions& sel) {
     in.width = int(std::lround(2 * v[2] + 1));
     in.height = int(std::lround(2 * v[3] + 1));
     const std::string img = dir + "/" + name;
-    if (fs::exists(img)) {
+    if (PathExists(img)) {
       const ImageHeader h = ReadImageHeader(img);
       in.width = h.width;
       in.height = h.height;
@@ -477,7 +478,7 @@ GroundTruth LoadGroundTruth(const std::string& spec_in, SelectOptions sel) {
     }
     spec = spec.substr(0, q);
   }
-  if (!fs::exists(spec)) Fail(spec, "does not exist", "give a ground-truth folder or file with --gt");
+  if (!PathExists(spec)) Fail(spec, "does not exist", "give a ground-truth folder or file with --gt");
   if (fs::is_regular_file(spec)) {
     const std::string n = fs::path(spec).filename().string();
     if (n == "transforms.json" || fs::path(spec).extension() == ".json") return LoadTransformsJson(spec, sel);
@@ -485,12 +486,12 @@ GroundTruth LoadGroundTruth(const std::string& spec_in, SelectOptions sel) {
     if (fs::path(spec).extension() == ".txt") return LoadPlainPoses(spec, sel);
     Fail(spec, "is not a known ground-truth file", "give transforms.json, *_par.txt, a poses .txt or a dataset folder");
   }
-  if (fs::exists(spec + "/cameras.json") && fs::exists(spec + "/depth")) return Select(LoadSynthetic(spec), sel);
-  if (fs::exists(spec + "/transforms.json")) return LoadTransformsJson(spec + "/transforms.json", sel);
-  if (fs::exists(spec + "/groundtruth.txt") && fs::exists(spec + "/rgb.txt")) return LoadTum(spec, sel);
-  if (fs::exists(spec + "/cameras_sphere.npz")) return LoadDtuNeus(spec, sel);
-  if (fs::exists(spec + "/Cameras") || fs::exists(spec + "/cams")) return LoadDtuMvsnet(spec, sel);
-  if (fs::exists(spec + "/cameras.txt") || fs::exists(spec + "/cameras.bin")) return LoadColmapModel(spec, sel);
+  if (PathExists(spec + "/cameras.json") && PathExists(spec + "/depth")) return Select(LoadSynthetic(spec), sel);
+  if (PathExists(spec + "/transforms.json")) return LoadTransformsJson(spec + "/transforms.json", sel);
+  if (PathExists(spec + "/groundtruth.txt") && PathExists(spec + "/rgb.txt")) return LoadTum(spec, sel);
+  if (PathExists(spec + "/cameras_sphere.npz")) return LoadDtuNeus(spec, sel);
+  if (PathExists(spec + "/Cameras") || PathExists(spec + "/cams")) return LoadDtuMvsnet(spec, sel);
+  if (PathExists(spec + "/cameras.txt") || PathExists(spec + "/cameras.bin")) return LoadColmapModel(spec, sel);
   if (IsRobovisionCapture(spec)) return LoadRobovision(spec, sel);
   for (const auto& e : fs::directory_iterator(spec)) {
     const std::string n = e.path().filename().string();

@@ -8,6 +8,7 @@
 #include <regex>
 #include <sstream>
 
+#include "base/path_exists.h"
 #include "base/error.h"
 #include "datasets/loaders.h"
 #include "export/ply_io.h"
@@ -97,7 +98,7 @@ GroundTruth LoadRobovision(const std::string& dir, const SelectOptions& sel) {
     gt.intrinsics.push_back(in);
     gt.poses.push_back(pose);
   }
-  if (fs::exists(dir + "/reference.ply")) gt.surface = ReadPlyCloud(dir + "/reference.ply");
+  if (PathExists(dir + "/reference.ply")) gt.surface = ReadPlyCloud(dir + "/reference.ply");
   gt.metric = true;
   return gt;
 }

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "base/path_exists.h"
 #include "base/content_hash.h"
 #include "base/error.h"
 #include "export/image_io.h"
@@ -46,7 +47,7 @@ cv::Mat LoadFrameImage(const Frame& f) {
   const std::string& path = f.image_path;
   if (path.empty()) Fail(f.name, "has no image file recorded", "re-run ingest");
   if (!f.image_digest.empty()) {
-    if (!fs::exists(path)) Fail(path, "is gone since ingest (the workspace refers to the original photos)", "restore it, or re-run ingest");
+    if (!PathExists(path)) Fail(path, "is gone since ingest (the workspace refers to the original photos)", "restore it, or re-run ingest");
     if (HashFile(path) != f.image_digest) Fail(path, "changed since ingest", "re-run ingest (or restore the file)");
   }
   cv::Mat image = ReadImageRgb8(path);

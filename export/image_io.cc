@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "base/path_exists.h"
 #include "base/error.h"
 
 namespace dage {
@@ -43,7 +44,7 @@ static std::optional<double> RationalTag(const Exiv2::ExifData& exif, const char
 }
 
 ImageHeader ReadImageHeader(const std::string& path) {
-  if (!fs::exists(path)) Fail(path, "does not exist", "check the path");
+  if (!PathExists(path)) Fail(path, "does not exist", "check the path");
   if (!fs::is_regular_file(path)) Fail(path, "is not a regular file (a folder?)", "name an image file");
   if (fs::file_size(path) == 0) Fail(path, "is an empty (zero-byte) file", "remove it or pass --skip-bad");
   ImageHeader h;

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "base/path_exists.h"
 #include "base/atomic_file.h"
 #include "base/error.h"
 #include "scene/json_utils.h"
@@ -82,7 +83,7 @@ static bool PoseFinite(const Pose& p) { return p.R.allFinite() && p.t.allFinite(
 
 Prediction ReadPrediction(const std::string& dir) {
   const std::string jpath = dir + "/prediction.json";
-  if (!fs::exists(jpath)) Fail(jpath, "missing", "run the core stage first (dage reconstruct ... --until core)");
+  if (!PathExists(jpath)) Fail(jpath, "missing", "run the core stage first (dage reconstruct ... --until core)");
   nlohmann::json j = ReadJsonFile(jpath);
   Prediction p;
   try {
@@ -136,7 +137,7 @@ Prediction ReadPrediction(const std::string& dir) {
     }
   }
   const std::string sd = dir + "/sparse";
-  if (j.contains("sparse") && fs::exists(sd + "/points.npy")) {
+  if (j.contains("sparse") && PathExists(sd + "/points.npy")) {
     cv::Mat pts = ReadMatNpy(sd + "/points.npy");
     cv::Mat tracks = ReadMatNpy(sd + "/tracks.npy");
     if (pts.cols != 7 || pts.type() != CV_64F || tracks.cols != 3 || tracks.type() != CV_32S)
@@ -144,7 +145,7 @@ Prediction ReadPrediction(const std::string& dir) {
     p.sparse.keypoints.resize(p.frames.size());
     for (size_t f = 0; f < p.frames.size(); ++f) {
       const std::string kp = sd + "/keypoints_" + FrameStem(f) + ".npy";
-      if (!fs::exists(kp)) continue;
+      if (!PathExists(kp)) continue;
       cv::Mat m = ReadMatNpy(kp);
       if (m.rows > 0 && (m.cols != 2 || m.type() != CV_64F)) Fail(kp, "keypoints must be N x 2 float64", "re-run the core stage");
       for (int k = 0; k < m.rows; ++k) p.sparse.keypoints[f].emplace_back(m.at<double>(k, 0), m.at<double>(k, 1));
