@@ -259,6 +259,9 @@ TEST(ChunkedPipeline, TheClassicalCoreInChunksRunsEveryStageOnTheJoinedResult) {
   EXPECT_EQ(s["poses"]["registered"].get<int>(), 24);
   // One pass gives about 0.02 % here; chunks of 10 frames cannot see as far (0.07 % measured).
   EXPECT_LT(s["poses"]["ate_rmse_rel_extent"].get<double>(), 0.0015);
+  EXPECT_EQ(s["chunks"]["chunks"].get<int>(), 4);
+  const std::string html = ReadFile(t / "ws/eval/report.html");
+  EXPECT_NE(html.find("Trajectory by chunk"), std::string::npos);
   EXPECT_FALSE(std::filesystem::exists(t / "ws/core.work"));
   EXPECT_TRUE(std::filesystem::exists(t / "ws/export/sparse_txt/0/points3D.txt"));
 }

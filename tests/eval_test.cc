@@ -11,6 +11,7 @@
 #include "datasets/loaders.h"
 #include "fusion/alignment.h"
 #include "base/error.h"
+#include "stages/eval/chunk_graph_view.h"
 #include "stages/eval/metrics.h"
 #include "tests/test_util.h"
 
@@ -242,4 +243,35 @@ TEST(Loaders, PlainPosesRejectNegativeFocal) {
   test::TempDir t("plain");
   std::ofstream(t / "poses.txt") << "a.png -500 500 320 240 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n";
   EXPECT_THROW(LoadGroundTruth(t / "poses.txt"), Error);
+}
+
+// The report's chunk view: frames grouped by the chunk that gave them, accepted loops as edges
+// between the aligned centres of their two frames (frames not aligned drop out), rejected loops
+// listed with their reason.
+TEST(ChunkGraphView, GroupsFramesByChunkAndDrawsOnlyAcceptedLoops) {
+  const nlohmann::json graph = {
+      {"chunk_size", 4}, {"overlap", 2}, {"alignment", "Sim(3)"},
+      {"chunks", {{{"index", 0}}, {{"index", 1}, {"fit_to_previous", {{"median_residual_rel", 0.01}}}}}},
+      {"frame_chunk", {0, 0, 0, 1, 1, -1}},
+      {"loops",
+       {{{"i", 0}, {"j", 4}, {"frame_i", "a"}, {"frame_j", "e"}, {"chunks", {0, 1}}, {"similarity", 0.5}, {"accepted", true}},
+        {{"i", 1}, {"j", 5}, {"frame_i", "b"}, {"frame_j", "f"}, {"chunks", {0, 1}}, {"similarity", 0.4}, {"accepted", true}},
+        {{"i", 2}, {"j", 3}, {"frame_i", "c"}, {"frame_j", "d"}, {"chunks", {0, 1}}, {"similarity", 0.3}, {"accepted", false},
+         {"reason", "the ends do not see one place"}}}}};
+  // Centres of frames 0, 1, 3, 4 only (2 and 5 not aligned).
+  const std::vector<int> frames = {0, 1, 3, 4};
+  const ChunkGraphView v = MakeChunkGraphView(graph, frames);
+  EXPECT_EQ(v.chunks, 2);
+  EXPECT_EQ(v.loops_accepted, 2);
+  EXPECT_EQ(v.loops_rejected, 1);
+  ASSERT_EQ(v.centres_of_chunk.size(), 2u);
+  EXPECT_EQ(v.centres_of_chunk[0], (std::vector<int>{0, 1}));
+  EXPECT_EQ(v.centres_of_chunk[1], (std::vector<int>{2, 3}));
+  ASSERT_EQ(v.loop_edges.size(), 1u);  // the loop to frame 5 has no aligned centre
+  EXPECT_EQ(v.loop_edges[0], std::make_pair(0, 3));
+  const std::vector<Eigen::Vector3d> centres = {{0, 0, 0}, {1, 0, 0}, {2, 1, 0}, {3, 1, 0}};
+  const std::string html = ChunkGraphSection(graph, v, centres, "m");
+  EXPECT_NE(html.find("Trajectory by chunk"), std::string::npos);
+  EXPECT_NE(html.find("rejected: the ends do not see one place"), std::string::npos);
+  EXPECT_NE(html.find("2 loops accepted, 1 rejected"), std::string::npos);
 }

@@ -13,6 +13,7 @@
 #include "base/atomic_file.h"
 #include "base/error.h"
 #include "export/ply_io.h"
+#include "stages/eval/chunk_graph_view.h"
 #include "stages/eval/metrics.h"
 #include "stages/eval/report.h"
 #include "stages/eval/scan_eval.h"
@@ -139,7 +140,7 @@ nlohmann::json EvaluateCloudFile(const std::string& cloud_path, const EvalOption
 }
 
 nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction& pred, const PointCloud* fused, const GroundTruth& gt,
-                           const EvalOptions& opt, const std::string& out_dir) {
+                           const EvalOptions& opt, const std::string& out_dir, const nlohmann::json* chunk_graph) {
   const int n = int(pred.frames.size());
   auto last = std::chrono::steady_clock::now();
   auto lap = [&last](const char* what) {
@@ -212,6 +213,19 @@ nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction&
     summary["poses"] = {{"registered", pred.NumRegistered()}, {"total", n}, {"note", "fewer than 3 registered frames: no alignment"}};
   }
 
+  if (chunk_graph && chunk_graph->is_object()) {
+    rd.chunk_graph = *chunk_graph;
+    const ChunkGraphView v = MakeChunkGraphView(*chunk_graph, reg_idx);
+    summary["chunks"] = {{"chunks", v.chunks}, {"loops_accepted", v.loops_accepted}, {"loops_rejected", v.loops_rejected}};
+    // Aligned centres where the ground truth has poses, else the estimate as it is.
+    if (!rd.est_centres.empty()) {
+      rd.chunk_centres = rd.est_centres;
+      rd.chunk_centre_frames = reg_idx;
+    } else {
+      for (int i = 0; i < n; ++i)
+        if (pred.frames[i].registered) rd.chunk_centres.push_back(pred.frames[i].pose.t), rd.chunk_centre_frames.push_back(i);
+    }
+  }
   lap("poses");
   // Depth and pointmaps.
   std::vector<cv::Mat> pd, gd, pp, gp;

@@ -12,8 +12,9 @@
 
 namespace dage {
 
+// chunk_graph: a chunked core's graph (core/report.json), summarised and drawn in the report.
 nlohmann::json EvaluateAll(const std::vector<cv::Mat>& images, const Prediction& pred, const PointCloud* fused, const GroundTruth& gt,
-                           const EvalOptions& opt, const std::string& out_dir);
+                           const EvalOptions& opt, const std::string& out_dir, const nlohmann::json* chunk_graph = nullptr);
 
 // Scores any point cloud or mesh file against opt.gt_scan (dage eval --cloud), writing
 // summary.json, the error clouds and report.html into out_dir.

@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "stages/eval/chunk_graph_view.h"
 #include "stages/eval/html_text.h"
 #include "stages/eval/report_viewer.h"
 #include "stages/eval/svg_plot.h"
@@ -237,6 +238,8 @@ std::string RenderHtmlReport(const ReportData& d) {
     o << "<div class='row'>" << LinePlot(pe, {{"after alignment", idx, d.position_errors, kEstColour, true, "circle", ""}})
       << LinePlot(re, {{"after alignment", idx, d.rotation_errors, kEstColour, true, "circle", ""}}) << "</div>";
   }
+  if (d.chunk_graph.is_object() && !d.chunk_centres.empty())
+    o << ChunkGraphSection(d.chunk_graph, MakeChunkGraphView(d.chunk_graph, d.chunk_centre_frames), d.chunk_centres, d.units);
   if (d.summary.contains("scan")) {
     const auto& sc = d.summary["scan"];
     o << "<h2>Against the scan</h2><p class='note'>Alignment: " << HtmlEscape(sc["alignment"].value("initial", std::string(""))) << ", refined by "

@@ -40,6 +40,11 @@ struct ReportData {
   std::string view_caption;
   size_t view_points = 120000;
   std::vector<ReportFrame> frames;
+  // A chunked core's graph (core/report.json "chunk_graph"), null when one pass; drawn over
+  // chunk_centres (aligned to the ground truth when it has poses), frame indices beside them.
+  nlohmann::json chunk_graph;
+  std::vector<Eigen::Vector3d> chunk_centres;
+  std::vector<int> chunk_centre_frames;
 };
 
 std::string RenderHtmlReport(const ReportData& d);

@@ -68,6 +68,8 @@ std::string Open(const PlotSpec& spec, const char* kind) {
 
 }  // namespace
 
+std::string FalseColourHex(double v) { return Hex(FalseColour(std::clamp(v, 0.0, 1.0))); }
+
 std::string FormatNumber(double v, int digits) {
   if (!std::isfinite(v)) return v != v ? "n/a" : (v > 0 ? "inf" : "-inf");
   if (v == 0) return "0";
@@ -127,7 +129,7 @@ std::string LinePlot(const PlotSpec& spec, const std::vector<PlotSeries>& series
   o << Open(spec, "line") << Axes(f, spec, NiceTicks(f.x0, f.x1), NiceTicks(f.y0, f.y1));
   for (const auto& seg : spec.segments)
     o << "<line x1='" << f.X(seg.first[0]) << "' y1='" << f.Y(seg.first[1]) << "' x2='" << f.X(seg.second[0]) << "' y2='" << f.Y(seg.second[1])
-      << "' stroke='#999' stroke-width='1'/>";
+      << "' stroke='" << spec.segment_colour << "' stroke-width='" << spec.segment_width << "'/>";
   for (double v : spec.vertical_lines)
     o << "<line x1='" << f.X(v) << "' y1='" << f.top << "' x2='" << f.X(v) << "' y2='" << f.bottom << "' stroke='#555' stroke-dasharray='4 3'/>";
   for (const auto& s : series) {

@@ -22,7 +22,9 @@ struct PlotSpec {
   bool equal_aspect = false;            // trajectories: one unit is as long on both axes
   bool y_from_zero = true;
   std::vector<double> vertical_lines;   // dashed markers (a threshold)
-  std::vector<std::pair<std::vector<double>, std::vector<double>>> segments;  // grey links (x0,y0,x1,y1)
+  std::vector<std::pair<std::vector<double>, std::vector<double>>> segments;  // links (x0,y0,x1,y1)
+  std::string segment_colour = "#999";
+  double segment_width = 1;            // px
 };
 
 inline PlotSpec MakeSpec(std::string title, std::string x_label, std::string y_label) {
@@ -38,6 +40,9 @@ std::string LinePlot(const PlotSpec& spec, const std::vector<PlotSeries>& series
 std::string HistogramPlot(const PlotSpec& spec, const std::vector<float>& values, double x_max, int bins, const std::string& colour);
 // Horizontal colour bar of FalseColour from lo to hi.
 std::string ColourBar(double lo, double hi, const std::string& label, double width = 320);
+
+// FalseColour(v) as an SVG colour ("#rrggbb"), v in [0, 1].
+std::string FalseColourHex(double v);
 
 // Rounded to `digits` significant digits, no trailing zeros ("0.00123", "12.3", "1.5e+06").
 std::string FormatNumber(double v, int digits = 3);
