@@ -1,6 +1,7 @@
 // Fault injection for the kill/resume tests: DAGE_FAULT="STAGE:POINT[=N]" makes the process kill
 // itself with SIGKILL when STAGE reaches POINT: "start" (the stage folder exists, nothing
-// written), "frame=N" (the N-th unit of a progress loop finished), "end" (all outputs written,
+// written), "frame=N" (the N-th unit of a progress loop finished), "LABEL=N" (the N-th unit of
+// the progress loop of that label finished, e.g. "core:mvs=5"), "end" (all outputs written,
 // not yet swapped into place). Unset, every check is one branch on a cached flag.
 #pragma once
 #include <string>

@@ -33,6 +33,7 @@ Progress::~Progress() {
 void Progress::Tick(int n) {
   const int done = done_ += n;
   FaultPoint("frame", done);
+  FaultPoint(label_, done);
   if (!g_enabled) return;
   std::lock_guard<std::mutex> lock(mu_);
   const auto now = std::chrono::steady_clock::now();

@@ -267,6 +267,29 @@ TEST(Reliability, FaultInjectionAtNamedPointsThenResumeGivesIdenticalOutputs) {
   }
 }
 
+// A kill inside the dense pass, after its fifth frame: the re-run reads those five frames'
+// photometric maps back from the stage's scratch and computes only the rest, and its outputs equal
+// an uninterrupted run's.
+TEST(Reliability, AKilledDensePassRedoesOnlyTheFramesItHadNotFinished) {
+  test::TempDir t("fault-mvs");
+  const std::string ref_ws = t / "ref", ws = t / "ws";
+  std::string out;
+  ASSERT_EQ(test::RunDage(Join(Args(ref_ws)), &out), 0) << out;
+  EXPECT_EQ(ReadJsonFile(ref_ws + "/core/report.json")["dense_units_reused"].get<int>(), 0);
+  const pid_t pid = Spawn(Args(ws), "core:mvs=5");
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "the run was not killed in the dense pass";
+  int kept = 0;
+  for (const auto& e : fs::recursive_directory_iterator(ws + "/core.work"))
+    kept += e.path().filename().string().rfind("photometric_", 0) == 0 && e.path().extension() == ".bin";
+  EXPECT_EQ(kept, 5) << "the killed run should leave exactly the five finished frames";
+  ASSERT_EQ(test::RunDage(Join(Args(ws)), &out), 0) << "resume failed: " << out;
+  EXPECT_EQ(ReadJsonFile(ws + "/core/report.json")["dense_units_reused"].get<int>(), 5);
+  EXPECT_FALSE(fs::exists(ws + "/core.work")) << "the stage's scratch outlives the finished stage";
+  EXPECT_EQ(OutputChecksums(ws), OutputChecksums(ref_ws)) << "resumed outputs differ from the uninterrupted run";
+}
+
 }  // namespace
 
 // ---- Bad-input suite: every case exits non-zero (no crash signal) with exactly one error line

@@ -63,7 +63,8 @@ class CoreStage : public Stage {
       return;
     }
     for (auto& f : frames) f.image = LoadFrameImage(f);
-    const Prediction pred = Solve(frames, &rep);
+    // One pass keeps its dense per-frame maps in the stage's scratch as they finish.
+    const Prediction pred = Solve(frames, &rep, ctx.work_dir + "/mvs");
     WritePrediction(ctx.out_dir, pred);
     WriteJsonFile(ctx.out_dir + "/report.json", rep);
   }
@@ -78,7 +79,7 @@ class CoreStage : public Stage {
     return n > fit ? std::max(2, fit) : 0;
   }
 
-  Prediction Solve(const std::vector<Frame>& frames, nlohmann::json* report) const {
+  Prediction Solve(const std::vector<Frame>& frames, nlohmann::json* report, const std::string& unit_dir = "") const {
     Prediction pred;
     nlohmann::json& rep = *report;
     if (o_.type == "classical") {
@@ -94,11 +95,12 @@ class CoreStage : public Stage {
         if (!known) known = KnownIntrinsicsOf(model, o_.poses);
       }
       ClassicalReport cr;
-      pred = RunClassicalCore(frames, o_.classical, known ? &*known : nullptr, &cr, poses.empty() ? nullptr : &poses);
+      pred = RunClassicalCore(frames, o_.classical, known ? &*known : nullptr, &cr, poses.empty() ? nullptr : &poses, unit_dir);
       rep = {{"core", "classical"}, {"registered", cr.registered}, {"unregistered", cr.unregistered}, {"focal_initial", cr.focal_initial},
              {"focal_final", cr.focal_final}, {"lens_k1_k2_p1_p2", cr.lens}, {"reprojection_rmse_px", cr.reprojection_rmse_px}, {"points", cr.points},
              {"mean_track_length", cr.mean_track_length}, {"seconds_sparse", cr.seconds_sparse}, {"seconds_dense", cr.seconds_dense},
-             {"features_per_image", cr.features_per_image}, {"intrinsics_given", known.has_value()}, {"poses_given", !poses.empty()}, {"model_guided_pairs", cr.model_guided_pairs}};
+             {"features_per_image", cr.features_per_image}, {"intrinsics_given", known.has_value()}, {"poses_given", !poses.empty()}, {"model_guided_pairs", cr.model_guided_pairs},
+             {"dense_units_reused", cr.dense_units_reused}};
     } else {
       std::optional<Intrinsics> known;
       // (The network takes one focal for the whole set: a rig file is refused here.)

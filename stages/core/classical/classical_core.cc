@@ -34,7 +34,8 @@ DistortionModel LensModelOption(const std::string& name) {
 // PatchMatch on the pinhole images when a lens bends them by more than a tenth of a pixel (as
 // COLMAP's dense pipeline runs on undistorted images), the maps then moved back onto the frames'
 // own pixel grid, so the output contract (maps aligned with the input images) holds either way.
-void RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred, std::vector<cv::Mat> priors) {
+int RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred, std::vector<cv::Mat> priors,
+                             const std::string& unit_dir) {
   const int n = int(frames.size());
   std::vector<Intrinsics> lens(n);
   double largest = 0;
@@ -42,10 +43,7 @@ void RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatch
     lens[i] = pred.frames[i].intrinsics;
     if (pred.frames[i].registered) largest = std::max(largest, MaxLensDisplacementPx(lens[i]));
   }
-  if (largest <= 0.1) {
-    RunPatchMatch(frames, opt, pred, priors);
-    return;
-  }
+  if (largest <= 0.1) return RunPatchMatch(frames, opt, pred, priors, unit_dir);
   std::vector<Frame> pinhole(frames.begin(), frames.end());
   for (int i = 0; i < n; ++i) {
     if (!pred.frames[i].registered) continue;
@@ -54,15 +52,16 @@ void RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatch
     pred.frames[i].intrinsics = lens[i].Pinhole();
   }
   spdlog::info("mvs: stereo on undistorted images (the lens moves pixels by up to {:.1f} px)", largest);
-  RunPatchMatch(pinhole, opt, pred, priors);
+  const int reused = RunPatchMatch(pinhole, opt, pred, priors, unit_dir);
   for (int i = 0; i < n; ++i)
     if (pred.frames[i].registered) MapsThroughLens(pred.frames[i], lens[i]);
+  return reused;
 }
 
 }  // namespace
 
 Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                            ClassicalReport* report, const std::vector<Pose>* known_poses) {
+                            ClassicalReport* report, const std::vector<Pose>* known_poses, const std::string& unit_dir) {
   const auto t0 = std::chrono::steady_clock::now();
   const int n = int(frames.size());
   if (n < 2) Fail("", "the classical core needs at least 2 frames, got " + std::to_string(n), "add more overlapping images");
@@ -253,9 +252,10 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     sp.rgb = {uint8_t(col[0]), uint8_t(col[1]), uint8_t(col[2])};
     pred.sparse.points.push_back(std::move(sp));
   }
+  int dense_units_reused = 0;
   if (opt.dense) {
     const std::vector<cv::Mat> priors = opt.mvs.depth_prior.empty() ? std::vector<cv::Mat>{} : LoadDepthPriors(opt.mvs.depth_prior, frames);
-    RunPatchMatchThroughLens(frames, opt.mvs, pred, priors);
+    dense_units_reused = RunPatchMatchThroughLens(frames, opt.mvs, pred, priors, unit_dir);
   }
   const auto t2 = std::chrono::steady_clock::now();
   if (report) {
@@ -272,6 +272,7 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     report->seconds_dense = std::chrono::duration<double>(t2 - t1).count();
     for (int i = 0; i < n; ++i) report->features_per_image[frames[i].name] = int(feats[i].keypoints.size());
     report->model_guided_pairs = model_guided_pairs;
+    report->dense_units_reused = dense_units_reused;
   }
   if (!mrep.unregistered.empty()) {
     std::string missing;

@@ -24,12 +24,15 @@ struct ClassicalReport {
   double seconds_sparse = 0, seconds_dense = 0;
   std::map<std::string, int> features_per_image;
   int model_guided_pairs = 0;          // pairs the model-guided pass added (0 when it did not run or was dropped)
+  int dense_units_reused = 0;          // per-frame PatchMatch maps read back from unit_dir
 };
 
 // known_intrinsics (may be null): fixed cameras, one for every frame or one per image.
 // known_poses (may be null): camera-to-world per frame; the sparse model is then triangulated
 // with them fixed instead of estimated (needs known_intrinsics).
+// unit_dir (may be empty): scratch where the dense pass keeps each frame's maps as they finish,
+// so a killed run resumes with the frames it had not done (see patch_match_units.h).
 Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                            ClassicalReport* report, const std::vector<Pose>* known_poses = nullptr);
+                            ClassicalReport* report, const std::vector<Pose>* known_poses = nullptr, const std::string& unit_dir = "");
 
 }  // namespace dage

@@ -14,6 +14,7 @@
 #include "base/progress.h"
 #include "stages/core/classical/patch_match_cost.h"
 #include "stages/core/classical/patch_match_internal.h"
+#include "stages/core/classical/patch_match_units.h"
 
 namespace dage {
 namespace {
@@ -302,7 +303,8 @@ DepthNormalMap UpsamplePlanes(const DepthNormalMap& coarse, const Intrinsics& kc
 
 }  // namespace
 
-void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred, const std::vector<cv::Mat>& depth_priors) {
+int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred, const std::vector<cv::Mat>& depth_priors,
+                  const std::string& unit_dir) {
   const int n = int(frames.size());
   // Level 0 is the working resolution (scale, max_side); level l halves level l-1. The coarsest
   // level is solved from random planes, every finer one starts from the level below.
@@ -490,44 +492,88 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
 
   const bool geometric = opt.geom_iterations > 0;
   std::vector<DepthNormalMap> photo(n), maps(n);
-  Progress prog("mvs", pred.NumRegistered() * (levels + (geometric ? 1 : 0)));
-  int step = 0;  // refinement step: the perturbation range halves with every iteration, across levels
-  for (int l = levels - 1; l >= 0; --l) {
-    const int iterations = l == levels - 1 ? opt.iterations : l == 0 ? opt.finest_iterations : opt.fine_iterations;
-    const auto t0 = std::chrono::steady_clock::now();
-    for (int r = 0; r < n; ++r) {
-      if (!pred.frames[r].registered) continue;
-      Progress::ThrowIfInterrupted("PatchMatch stereo (frame " + pred.frames[r].name + ")");
-      if (!setup[r].srcs.empty()) {
+  // Refinement step at the start of each level: the perturbation range halves with every
+  // iteration, across levels.
+  std::vector<int> level_iterations(levels), level_step(levels);
+  {
+    int step = 0;
+    for (int l = levels - 1; l >= 0; --l) {
+      level_iterations[l] = l == levels - 1 ? opt.iterations : l == 0 ? opt.finest_iterations : opt.fine_iterations;
+      level_step[l] = step;
+      step += level_iterations[l];
+    }
+  }
+  const int final_step = level_step[0] + level_iterations[0];
+  // What a frame's photometric map is computed from: its image and its sources' at the working
+  // resolution, their cameras, its depth range, seeds and prior, the levels and the options
+  // (which the stage key, and so unit_dir, already names).
+  PatchMatchUnitStore store(unit_dir);
+  auto add_view = [&](UnitFingerprint& fp, int i) {
+    fp.Add(pred.frames[i].name);
+    const Intrinsics& k = intr[0][i];
+    for (double v : {k.fx, k.fy, k.cx, k.cy}) fp.Add(v);
+    fp.Add(k.width), fp.Add(k.height);
+    fp.Add(pred.frames[i].pose.R.data(), 9 * sizeof(double));
+    fp.Add(pred.frames[i].pose.t.data(), 3 * sizeof(double));
+    fp.AddVector(gray[0][i].px);
+  };
+  std::vector<std::string> photo_fp(n);
+  for (int r = 0; r < n; ++r) {
+    if (!pred.frames[r].registered || setup[r].srcs.empty()) continue;
+    UnitFingerprint fp;
+    fp.Add(levels), fp.Add(setup[r].dmin), fp.Add(setup[r].dmax), fp.Add(opt.seed);
+    add_view(fp, r);
+    for (int s : setup[r].srcs) add_view(fp, s);
+    for (const auto& sd : setup[r].seeds) fp.Add(sd.x), fp.Add(sd.y), fp.Add(sd.depth);
+    fp.Add(int(prior[r].empty()));
+    if (!prior[r].empty()) fp.Add(prior[r].data, prior[r].total() * prior[r].elemSize());
+    photo_fp[r] = fp.Digest();
+  }
+  // Frame by frame, coarse to fine: a level of one frame needs only that frame's coarser level,
+  // so each frame's photometric map is one unit.
+  Progress prog("mvs", pred.NumRegistered() * (1 + (geometric ? 1 : 0)));
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int r = 0; r < n; ++r) {
+    if (!pred.frames[r].registered) continue;
+    Progress::ThrowIfInterrupted("PatchMatch stereo (frame " + pred.frames[r].name + ")");
+    if (!setup[r].srcs.empty() && !store.Load("photometric", r, photo_fp[r], &photo[r])) {
+      for (int l = levels - 1; l >= 0; --l) {
         const DepthNormalMap init = l == levels - 1 ? prior_planes(l, r) : UpsamplePlanes(photo[r], intr[l + 1][r], intr[l][r]);
         PatchMatcher m = make_matcher(l, r, nullptr);
         if (l != levels - 1) m.SetNeighbours(opt.fine_neighbours);
-        photo[r] = m.Run(seeds_at(l, r), init.depth.empty() ? nullptr : &init, iterations, step);
+        photo[r] = m.Run(seeds_at(l, r), init.depth.empty() ? nullptr : &init, level_iterations[l], level_step[l]);
         if (l == 0) m.FilterByCost(photo[r], /*keep_rejected=*/geometric);
-        photo[r].sources = setup[r].srcs;
       }
-      prog.Tick();
+      photo[r].sources = setup[r].srcs;
+      store.Save("photometric", r, photo_fp[r], photo[r]);
     }
-    step += iterations;
-    spdlog::debug("mvs: level {} ({}x{}), {} photometric iterations: {:.1f} s", l, intr[l][0].width, intr[l][0].height, iterations,
-                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    prog.Tick();
   }
+  spdlog::debug("mvs: photometric pass, {} levels: {:.1f} s", levels, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   if (geometric) {
-    const auto t0 = std::chrono::steady_clock::now();
+    const auto t1 = std::chrono::steady_clock::now();
     for (int r = 0; r < n; ++r) {
       if (!pred.frames[r].registered) continue;
       Progress::ThrowIfInterrupted("PatchMatch stereo, geometric pass (frame " + pred.frames[r].name + ")");
       if (!photo[r].depth.empty()) {
-        PatchMatcher gm = make_matcher(0, r, &photo);
-        if (levels > 1) gm.SetNeighbours(opt.fine_neighbours);
-        maps[r] = gm.RunGeometric(photo[r], step);
-        maps[r].sources = setup[r].srcs;
+        // The geometric map reads the photometric maps of the frame and its sources.
+        UnitFingerprint fp;
+        fp.Add(photo_fp[r]);
+        for (int s : setup[r].srcs) fp.Add(photo_fp[s]);
+        const std::string digest = fp.Digest();
+        if (!store.Load("geometric", r, digest, &maps[r])) {
+          PatchMatcher gm = make_matcher(0, r, &photo);
+          if (levels > 1) gm.SetNeighbours(opt.fine_neighbours);
+          maps[r] = gm.RunGeometric(photo[r], final_step);
+          maps[r].sources = setup[r].srcs;
+          store.Save("geometric", r, digest, maps[r]);
+        }
       }
       prog.Tick();
     }
     photo.clear();
     spdlog::debug("mvs: geometric pass, {} iterations: {:.1f} s", opt.geom_iterations,
-                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
   } else {
     maps = std::move(photo);
   }
@@ -537,6 +583,7 @@ void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& op
   // land within a pixel-and-depth tolerance of it.
   for (int r = 0; r < n; ++r)
     if (pred.frames[r].registered) ConsistencyVote(maps, intr[0], opt, r, pred);
+  return store.Reused();
 }
 
 }  // namespace dage

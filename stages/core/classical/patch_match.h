@@ -6,6 +6,7 @@
 // (COLMAP's geom_consistency); then a consistency vote across frames and a speckle filter.
 // Fills points/confidence of every registered frame.
 #pragma once
+#include <string>
 #include <vector>
 
 #include "scene/frame.h"
@@ -37,7 +38,10 @@ void RemoveDepthSpeckles(cv::Mat& points, cv::Mat& confidence, int max_area, dou
 // (intrinsics rescaled to the depth-map resolution). Deterministic for a fixed seed.
 // depth_priors: per frame a CV_32F depth in any scale and resolution (0 = unknown; empty = none),
 // aligned to the sparse points, used as the coarsest level's start and to narrow the depth range.
-void RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred,
-                   const std::vector<cv::Mat>& depth_priors = {});
+// unit_dir (may be empty): where each frame's photometric and geometric maps are kept as they
+// finish (see patch_match_units.h), so a killed run recomputes only the frames it had not done.
+// Returns how many of those per-frame units were read back instead of computed.
+int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred,
+                  const std::vector<cv::Mat>& depth_priors = {}, const std::string& unit_dir = "");
 
 }  // namespace dage
