@@ -279,6 +279,34 @@ TEST(ClassicalSynthetic, TwoCamerasWithLensDistortionInNoOrder) {
 
 // Known poses (COLMAP's point_triangulator): the poses come out as given, and the sparse and
 // dense geometry lies on the scene's surface.
+// A dense capture (a video walked slowly): the pairs with the most matches are neighbours a
+// degree apart, too close to start a model from. With only those few tried first, the mapper
+// must go on to the pairs whose matches no homography explains (the wide ones) and register
+// everything; without that second ranking the same options find no initial pair.
+TEST(ClassicalSynthetic, ADenseCaptureStartsFromAWideBaselinePair) {
+  SyntheticOptions so;
+  so.width = 320; so.height = 240; so.focal = 262.5;
+  so.num_frames = 20;
+  so.orbit_arc_deg = 19;  // one degree between neighbours; init_min_angle_deg is 4
+  const SyntheticScene sc = GenerateSyntheticScene(so);
+  ClassicalOptions opt;
+  opt.dense = false;
+  opt.mapper.init_candidates = 10;  // the ten best-connected pairs: neighbours one or two frames apart
+  ClassicalOptions narrow = opt;
+  narrow.mapper.init_wide_candidates = 0;
+  const std::string e = CoreError(test::FramesFromImages(sc.images), narrow);
+  EXPECT_NE(e.find("parallax"), std::string::npos) << e;
+  ClassicalReport rep;
+  const Prediction p = RunClassicalCore(test::FramesFromImages(sc.images), opt, nullptr, &rep);
+  ASSERT_EQ(rep.registered, 20);
+  std::vector<Pose> est;
+  for (const auto& f : p.frames) est.push_back(f.pose);
+  const auto tm = EvaluateTrajectory(est, sc.poses, true);
+  std::printf("[ dense capture ] centre RMSE %.5f of the extent, rotation error %.3f deg\n", tm.ate_rmse / sc.Extent(), tm.rotation_error_mean_deg);
+  EXPECT_LT(tm.ate_rmse, 0.005 * sc.Extent());
+  EXPECT_LT(tm.rotation_error_mean_deg, 0.3);
+}
+
 TEST(ClassicalSynthetic, KnownPosesAreKeptAndTriangulated) {
   const auto& sc = test::CachedScene(320, 240, 10);
   const GroundTruth gt = LoadGroundTruth(test::CachedSceneDir(320, 240, 10));

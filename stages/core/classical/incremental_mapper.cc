@@ -353,23 +353,40 @@ void IncrementalMapper::InitializeFromBestPair(const std::vector<char>& covered)
   int no_two_view = 0, homography = 0, low_parallax = 0;
   size_t most_matches = 0;
   for (const auto& p : pairs_) most_matches = std::max(most_matches, p.matches.size());
-  for (int k = 0, tried = 0; k < int(order.size()) && tried < 60; ++k) {
-    const auto& cand = pairs_[order[k]];
-    if (!covered.empty() && covered[cand.i] && covered[cand.j]) continue;  // inside an earlier model
-    ++tried;
-    InitCandidate c;
-    if (!TwoView(r_, pairs_[order[k]], &c)) {
-      ++(c.degenerate_homography ? homography : no_two_view);
-      continue;
+  // First the best-connected pairs; when none of those has parallax (a dense capture, where
+  // the best-connected pairs are neighbours a few centimetres apart), the pairs with the most
+  // matches that no homography explains: the wide ones.
+  std::vector<char> tried_pair(pairs_.size(), 0);
+  auto try_pairs = [&](const std::vector<int>& ranked, int budget) {
+    for (int k = 0, tried = 0; k < int(ranked.size()) && tried < budget; ++k) {
+      const int idx = ranked[k];
+      const auto& cand = pairs_[idx];
+      if (tried_pair[idx]) continue;
+      if (!covered.empty() && covered[cand.i] && covered[cand.j]) continue;  // inside an earlier model
+      tried_pair[idx] = 1;
+      ++tried;
+      InitCandidate c;
+      if (!TwoView(r_, cand, &c)) {
+        ++(c.degenerate_homography ? homography : no_two_view);
+        continue;
+      }
+      if (c.homography_ratio > opt_.init_max_homography_ratio) { ++homography; continue; }
+      best_angle_seen = std::max(best_angle_seen, c.median_angle_deg);
+      if (c.median_angle_deg >= opt_.init_min_angle_deg) {
+        init = idx;
+        best = c;
+        return;
+      }
+      ++low_parallax;
     }
-    if (c.homography_ratio > opt_.init_max_homography_ratio) { ++homography; continue; }
-    best_angle_seen = std::max(best_angle_seen, c.median_angle_deg);
-    if (c.median_angle_deg >= opt_.init_min_angle_deg) {
-      init = order[k];
-      best = c;
-      break;
-    }
-    ++low_parallax;
+  };
+  try_pairs(order, opt_.init_candidates);
+  if (init < 0 && opt_.init_wide_candidates > 0) {
+    auto unexplained = [&](int k) { return std::max(0, int(pairs_[k].matches.size()) - pairs_[k].homography_inliers); };
+    std::vector<int> wide = order;
+    std::stable_sort(wide.begin(), wide.end(), [&](int a, int b) { return unexplained(a) > unexplained(b); });
+    try_pairs(wide, opt_.init_wide_candidates);
+    if (init >= 0) spdlog::debug("mapper: initial pair found among the wide pairs ({} matches no homography explains)", unexplained(init));
   }
   if (init < 0) {
     const std::string pairs_text = std::to_string(pairs_.size()) + " verified pair" + (pairs_.size() == 1 ? "" : "s");

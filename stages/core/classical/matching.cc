@@ -207,6 +207,10 @@ std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats
       Fcv = cv::findFundamentalMat(a, b, cv::FM_RANSAC, opt.max_error_px, opt.confidence, 10000, mask);
       if (Fcv.rows != 3 || Fcv.cols != 3) continue;
       cv::cv2eigen(Fcv, result[p].F);
+    }
+    // Matches one homography explains, for every pair (the mapper ranks initial pairs by the
+    // matches no homography explains; planar or rotation-only pairs are told apart by it).
+    {
       cv::Mat hmask;
       cv::Mat H = cv::findHomography(a, b, cv::RANSAC, opt.max_error_px * 2, hmask, 2000, opt.confidence);
       if (!H.empty()) result[p].homography_inliers = cv::countNonZero(hmask);

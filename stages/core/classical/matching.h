@@ -16,7 +16,7 @@ struct VerifiedPair {
   int i = -1, j = -1;
   std::vector<std::pair<int, int>> matches;  // keypoint indices (in i, in j), inliers only
   Eigen::Matrix3d F = Eigen::Matrix3d::Zero();  // fundamental matrix (pixels), x_j^T F x_i = 0
-  int homography_inliers = 0;  // matches a homography explains (F-only verification); many = planar or pure rotation
+  int homography_inliers = 0;  // putative matches one homography explains; many = planar or pure rotation
 };
 
 // Matching along epipolar lines of a known F (x_b^T F x_a = 0, pixels): each keypoint is

@@ -67,6 +67,8 @@ struct MatchingOptions {
 struct MapperOptions {
   double init_min_angle_deg = 4.0;
   double init_max_homography_ratio = 0.85;
+  int init_candidates = 60;
+  int init_wide_candidates = 200;
   int init_attempts = 3;
   double init_retry_below_share = 0.8;
   double min_tri_angle_deg = 1.5;
@@ -92,6 +94,8 @@ struct MapperOptions {
     DAGE_OPTION(init_attempts, "count", "Models grown from different initial pairs while the largest so far stays small");
     DAGE_OPTION(init_retry_below_share, "fraction", "A model registering a smaller share of the frames is grown again from an initial pair outside it");
     DAGE_OPTION(init_max_homography_ratio, "fraction", "Initial pair: rejected when a homography explains this share of inliers");
+    DAGE_OPTION(init_candidates, "count", "Initial pair: best-connected pairs tried first");
+    DAGE_OPTION(init_wide_candidates, "count", "Initial pair: when those all lack parallax, pairs tried next in order of the matches no homography explains (a dense capture's wide pairs)");
     DAGE_OPTION(min_tri_angle_deg, "deg", "Minimum triangulation angle of a new point");
     DAGE_OPTION(max_reproj_px, "px", "Observations above this after bundle adjustment are removed");
     DAGE_OPTION(min_pnp_inliers, "count", "2D-3D inliers needed to register an image");
