@@ -56,7 +56,8 @@ class CoreStage : public Stage {
       ChunkOptions co = o_.chunks;
       co.size = chunk_size;
       ChunkedRunSetup setup{ctx.work_dir, ctx.out_dir, o_.type == "dage"};
-      nlohmann::json graph = RunChunked(frames, co, [this](const std::vector<Frame>& f, nlohmann::json* r) { return Solve(f, r); }, setup);
+      nlohmann::json graph = RunChunked(
+          frames, co, [this](const std::vector<Frame>& f, ChunkUnitKind kind, nlohmann::json* r) { return Solve(f, r, "", kind); }, setup);
       rep = {{"core", o_.type}, {"chunked", true}, {"registered", graph["registered"]}, {"unregistered", int(frames.size()) - graph["registered"].get<int>()},
              {"chunk_graph", graph}};
       WriteJsonFile(ctx.out_dir + "/report.json", rep);
@@ -79,7 +80,9 @@ class CoreStage : public Stage {
     return n > fit ? std::max(2, fit) : 0;
   }
 
-  Prediction Solve(const std::vector<Frame>& frames, nlohmann::json* report, const std::string& unit_dir = "") const {
+  // kind: what the frames are when they are one unit of a chunked run.
+  Prediction Solve(const std::vector<Frame>& frames, nlohmann::json* report, const std::string& unit_dir = "",
+                   std::optional<ChunkUnitKind> kind = std::nullopt) const {
     Prediction pred;
     nlohmann::json& rep = *report;
     if (o_.type == "classical") {
@@ -95,7 +98,17 @@ class CoreStage : public Stage {
         if (!known) known = KnownIntrinsicsOf(model, o_.poses);
       }
       ClassicalReport cr;
-      pred = RunClassicalCore(frames, o_.classical, known ? &*known : nullptr, &cr, poses.empty() ? nullptr : &poses, unit_dir);
+      ClassicalOptions co = o_.classical;
+      if (kind == ChunkUnitKind::kChunk && co.matching.mode == "auto") {
+        // A chunk is a stretch of an ordered sequence: its neighbours in the sequence are the
+        // pairs that overlap, and loops are the chunked run's own business.
+        co.matching.mode = "sequential";
+        co.matching.loop_candidates = 0;
+      } else if (kind == ChunkUnitKind::kLoop) {
+        // A loop chunk only has to place its two ends together: no second, model-guided pass.
+        co.matching.model_guided = false;
+      }
+      pred = RunClassicalCore(frames, co, known ? &*known : nullptr, &cr, poses.empty() ? nullptr : &poses, unit_dir);
       rep = {{"core", "classical"}, {"registered", cr.registered}, {"unregistered", cr.unregistered}, {"focal_initial", cr.focal_initial},
              {"focal_final", cr.focal_final}, {"lens_k1_k2_p1_p2", cr.lens}, {"reprojection_rmse_px", cr.reprojection_rmse_px}, {"points", cr.points},
              {"mean_track_length", cr.mean_track_length}, {"seconds_sparse", cr.seconds_sparse}, {"seconds_dense", cr.seconds_dense},

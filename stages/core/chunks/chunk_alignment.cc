@@ -25,6 +25,7 @@ double Median(std::vector<double> v) {
 struct Pairs {
   std::vector<Eigen::Vector3d> src, dst;  // b world, a world
   std::vector<double> weight, depth_a;
+  std::vector<double> depth_b;            // tracks: the point's depth in the shared frame of chunk b
 };
 
 // Pixel-by-pixel pairs of the pointmaps of one frame in both chunks (maps of one size; a map of
@@ -47,8 +48,25 @@ void PointmapPairs(const FramePrediction& fa, const FramePrediction& fb, int max
     }
 }
 
+// The widest angle (rad) between the ray from frame `frame` to point k and the ray from another
+// frame of its track: how well the point's depth along that ray is determined.
+double WidestAngle(const Prediction& p, int k, int frame) {
+  const SparsePoint& sp = p.sparse.points[k];
+  const Eigen::Vector3d ray = (sp.xyz - p.frames[frame].pose.Centre()).normalized();
+  double widest = 0;
+  for (const auto& te : sp.track) {
+    if (te.frame == frame || te.frame < 0 || te.frame >= int(p.frames.size())) continue;
+    const Eigen::Vector3d other = (sp.xyz - p.frames[te.frame].pose.Centre()).normalized();
+    widest = std::max(widest, std::acos(std::clamp(ray.dot(other), -1.0, 1.0)));
+  }
+  return widest;
+}
+
 // Points of the two sparse models observed at one keypoint of a shared frame (features of an
-// image are the same in every chunk, so a keypoint index names the same image point).
+// image are the same in every chunk, so a keypoint index names the same image point). Weight:
+// the square of the narrower of the two chunks' widest viewing angles, since a depth's error
+// grows as one over the angle (a point that one chunk saw only from the frames near its edge
+// says little about the scale).
 void TrackPairs(const Prediction& a, int ia, const Prediction& b, int ib, Pairs& out) {
   auto point_of_keypoint = [](const Prediction& p, int frame) {
     std::unordered_map<int, int> m;
@@ -63,19 +81,31 @@ void TrackPairs(const Prediction& a, int ia, const Prediction& b, int ib, Pairs&
     const auto it = mb.find(kp);
     if (it == mb.end()) continue;
     const Eigen::Vector3d xa = a.sparse.points[pa].xyz, xb = b.sparse.points[it->second].xyz;
-    const double z = a.frames[ia].pose.WorldToCamera(xa).z();
-    if (!(z > 0)) continue;
+    const double za = a.frames[ia].pose.WorldToCamera(xa).z(), zb = b.frames[ib].pose.WorldToCamera(xb).z();
+    if (!(za > 0) || !(zb > 0)) continue;
+    const double angle = std::min(WidestAngle(a, pa, ia), WidestAngle(b, it->second, ib));
     out.dst.push_back(xa);
     out.src.push_back(xb);
-    // A point seen from more views is better triangulated in both chunks.
-    out.weight.push_back(double(std::min(a.sparse.points[pa].track.size(), b.sparse.points[it->second].track.size())) - 1.0);
-    out.depth_a.push_back(z);
+    out.weight.push_back(angle * angle);
+    out.depth_a.push_back(za);
+    out.depth_b.push_back(zb);
   }
 }
 
+double WeightedMedian(std::vector<std::pair<double, double>> value_weight) {
+  std::sort(value_weight.begin(), value_weight.end());
+  double total = 0;
+  for (const auto& [v, w] : value_weight) total += w;
+  double run = 0;
+  for (const auto& [v, w] : value_weight)
+    if ((run += w) >= 0.5 * total) return v;
+  return value_weight.empty() ? 0.0 : value_weight.back().first;
+}
+
 // Poses alone: the chordal mean of R_a R_b^T, the scale from the spread of the camera centres
-// about their mean, the translation from the means.
-ChunkFit FitPoses(const std::vector<const FramePrediction*>& fa, const std::vector<const FramePrediction*>& fb, bool with_scale) {
+// about their mean (or given_scale when not null), the translation from the means.
+ChunkFit FitPoses(const std::vector<const FramePrediction*>& fa, const std::vector<const FramePrediction*>& fb, bool with_scale,
+                  const double* given_scale = nullptr) {
   ChunkFit fit;
   fit.method = "poses";
   fit.frames = int(fa.size());
@@ -98,7 +128,9 @@ ChunkFit FitPoses(const std::vector<const FramePrediction*>& fa, const std::vect
     sa += (fa[k]->pose.t - ma).squaredNorm();
     sb += (fb[k]->pose.t - mb).squaredNorm();
   }
-  if (with_scale) {
+  if (with_scale && given_scale) {
+    fit.b_to_a.s = *given_scale;
+  } else if (with_scale) {
     if (!(sb > 0) || !(sa > 0)) {
       fit.why = "the shared frames' cameras do not move (no scale between the chunks)";
       return fit;
@@ -139,6 +171,37 @@ ChunkFit AlignChunks(const Prediction& a, const Prediction& b, const std::vector
     for (size_t k = 0; k < fa.size(); ++k) PointmapPairs(*fa[k], *fb[k], opt.max_points_per_frame, pairs);
   }
   if (pairs.src.size() < 20) return FitPoses(fa, fb, with_scale);
+  if (method == "tracks") {
+    // Each chunk's poses of the shared frames are what its bundle adjustment fixed best; what
+    // they leave open is the scale, and the ratio of one point's depths in the same frame of the
+    // two chunks measures it without any rotation or translation entering. So: rotation and
+    // translation from the shared poses, the scale as the weighted median depth ratio.
+    std::vector<std::pair<double, double>> ratios;
+    for (size_t k = 0; k < pairs.src.size(); ++k)
+      if (pairs.weight[k] > 0) ratios.push_back({pairs.depth_a[k] / pairs.depth_b[k], pairs.weight[k]});
+    if (!ratios.empty()) {
+      const double scale = with_scale ? WeightedMedian(ratios) : 1.0;
+      ChunkFit fit = FitPoses(fa, fb, with_scale, &scale);
+      if (!fit.ok) return fit;
+      fit.method = "tracks (poses, depth ratios)";
+      fit.pairs = int(ratios.size());
+      fit.median_depth = Median(pairs.depth_a);
+      std::vector<double> res;
+      double within = 0, total = 0;
+      for (size_t k = 0; k < pairs.src.size(); ++k) {
+        res.push_back((pairs.dst[k] - fit.b_to_a(pairs.src[k])).norm());
+        if (!(pairs.weight[k] > 0)) continue;
+        total += pairs.weight[k];
+        if (std::abs(scale * pairs.depth_b[k] / pairs.depth_a[k] - 1.0) < opt.huber_delta) within += pairs.weight[k];
+      }
+      double e2 = 0;
+      for (double r : res) e2 += r * r;
+      fit.rmse = std::sqrt(e2 / double(res.size()));
+      fit.median_residual = Median(res);
+      fit.inlier_share = total > 0 ? within / total : 0.0;
+      return fit;
+    }
+  }
 
   // The least confident pairs out (a quantile of the pair weights), then Huber IRLS with the
   // threshold relative to the scene depth, so the option means the same at any scale.

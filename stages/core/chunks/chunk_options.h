@@ -24,6 +24,8 @@ struct ChunkOptions {
   int loop_min_gap = -1;            // frames apart for a loop; -1: one chunk
   int loop_nms = -1;                // one loop per this many frames at either end; -1: a quarter chunk
   int loop_context = 5;             // frames taken on each side of both ends into a loop chunk
+  int loop_min_inliers = 20;        // two-view verified matches between the two ends before a loop chunk is solved (as --Matching.min_inliers keeps a pair)
+  int loop_max_per_chunk = 2;       // accepted loops touching one chunk (each chunk pair gets at most one)
   double loop_min_overlap = 0.3;    // share of one end's points that the other end sees at a consistent depth
   double loop_max_residual = 0.05;  // alignment RMS of a loop end, fraction of the median depth
   int retrieval_max_size = 640;     // px: frames are shrunk to this long side for loop retrieval
@@ -41,6 +43,8 @@ struct ChunkOptions {
     DAGE_OPTION(loop_min_gap, "frames", "Frames between the two ends of a loop (-1: one chunk)");
     DAGE_OPTION(loop_nms, "frames", "Non-maximum suppression radius of loop candidates (-1: a quarter of a chunk)");
     DAGE_OPTION(loop_context, "frames", "Frames on each side of both ends taken into a loop chunk");
+    DAGE_OPTION(loop_min_inliers, "count", "Two-view verified matches a loop candidate's two frames need before a loop chunk is solved for it (0: no check)");
+    DAGE_OPTION(loop_max_per_chunk, "count", "Accepted loops touching one chunk; candidates beyond are not verified (one per chunk pair, none between neighbouring chunks)");
     DAGE_OPTION(loop_min_overlap, "fraction", "Share of one loop end's points the other end must see at a consistent depth");
     DAGE_OPTION(loop_max_residual, "fraction", "Largest alignment RMS of a loop end, as a fraction of the median depth");
     DAGE_OPTION(retrieval_max_size, "px", "Long side frames are shrunk to for loop retrieval features");

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <set>
 
 #include "base/error.h"
 #include "base/json_file.h"
@@ -40,13 +41,23 @@ std::vector<std::string> ReadLines(const std::string& path) {
   return out;
 }
 
+// The core could not solve a unit (its error message in what()).
+struct UnitUnsolved : Error {
+  using Error::Error;
+};
+
 // One sub-workspace: the core's prediction for frames idx, computed once. prediction.json is
 // written last, so its presence (with the same frame list) marks a finished unit.
-Prediction SolveUnit(const std::string& dir, const std::vector<Frame>& all, const std::vector<int>& idx, const ChunkSolver& solve,
+Prediction SolveUnit(const std::string& dir, const std::vector<Frame>& all, const std::vector<int>& idx, ChunkUnitKind kind, const ChunkSolver& solve,
                      nlohmann::json* report, double* seconds, bool* reused) {
   std::vector<std::string> names;
   for (int i : idx) names.push_back(all[i].name);
   *reused = false;
+  // A unit the core could not solve says so in failed.txt; a resumed run does not try again.
+  if (fs::exists(dir + "/failed.txt") && ReadLines(dir + "/frames.txt") == names) {
+    *reused = true;
+    throw UnitUnsolved(ReadFile(dir + "/failed.txt"));
+  }
   if (fs::exists(dir + "/prediction.json") && ReadLines(dir + "/frames.txt") == names) {
     *reused = true;
     if (fs::exists(dir + "/report.json")) *report = ReadJsonFile(dir + "/report.json");
@@ -69,7 +80,15 @@ Prediction SolveUnit(const std::string& dir, const std::vector<Frame>& all, cons
   }
   const auto t0 = std::chrono::steady_clock::now();
   nlohmann::json rep = nlohmann::json::object();
-  Prediction p = solve(sub, &rep);
+  Prediction p;
+  try {
+    p = solve(sub, kind, &rep);
+  } catch (const Error& e) {
+    // An interrupt is not the unit's failure; anything else the core refused is.
+    if (Progress::InterruptRequested()) throw;
+    WriteFileAtomically(dir + "/failed.txt", e.what());
+    throw UnitUnsolved(e.what());
+  }
   *seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (p.frames.size() != idx.size()) Fail(dir, "the core returned " + std::to_string(p.frames.size()) + " frames for " + std::to_string(idx.size()), "report this as a bug");
   rep["seconds_unit"] = *seconds;
@@ -161,7 +180,8 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
     double secs = 0;
     bool reused = false;
     auto pred = std::make_unique<Prediction>(
-        SolveUnit(setup.work_dir + "/" + Stem("chunk", c), frames, Range(chunks[c].begin, chunks[c].end), solve, &crep, &secs, &reused));
+        SolveUnit(setup.work_dir + "/" + Stem("chunk", c), frames, Range(chunks[c].begin, chunks[c].end), ChunkUnitKind::kChunk, solve, &crep, &secs,
+                  &reused));
     for (const auto& f : pred->frames) registered[c].push_back(f.registered), chunk_poses[c].push_back(f.pose);
     nlohmann::json cj = {{"index", c}, {"begin", chunks[c].begin}, {"end", chunks[c].end}, {"registered", pred->NumRegistered()},
                          {"seconds", secs}, {"reused", reused}, {"core_report", crep}};
@@ -193,6 +213,8 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
     const RetrievalIndex index = BuildRetrievalIndex(frames, opt);
     const auto candidates = FindLoopCandidates(index, opt.loop_candidates, lay.loop_min_gap, lay.loop_nms, opt.loop_min_similarity, 0);
     Progress lp("loop candidates", int(candidates.size()));
+    std::set<std::pair<int, int>> loops_between;
+    std::vector<int> loops_of_chunk(C, 0);
     for (const auto& cand : candidates) {
       Progress::ThrowIfInterrupted("the loop verification");
       nlohmann::json lj = {{"i", cand.i}, {"j", cand.j}, {"frame_i", frames[cand.i].name}, {"frame_j", frames[cand.j].name},
@@ -204,17 +226,48 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
         return e;
       };
       const std::vector<int> ei = end_of(cand.i, A), ej = end_of(cand.j, B);
+      // Which candidates are worth a loop chunk: the strongest first, one accepted loop per
+      // chunk pair, none between neighbouring chunks (their overlap joins them already), and a
+      // few per chunk.
       std::string reason;
       if (A == B) reason = "both ends lie in one chunk";
+      else if (std::abs(A - B) == 1) reason = "the ends lie in neighbouring chunks, which their overlap already joins";
+      else if (loops_between.count({std::min(A, B), std::max(A, B)})) reason = "these two chunks are already joined by a stronger loop";
+      else if (loops_of_chunk[A] >= opt.loop_max_per_chunk || loops_of_chunk[B] >= opt.loop_max_per_chunk)
+        reason = "chunk " + std::to_string(loops_of_chunk[A] >= opt.loop_max_per_chunk ? A : B) + " already has " +
+                 std::to_string(opt.loop_max_per_chunk) + " loops (--Chunks.loop_max_per_chunk)";
+      // The cheap check first: do the two frames match at all?
+      if (reason.empty() && opt.loop_min_inliers > 0) {
+        // Up to six frames spread over each end (the centre among them).
+        auto probes = [&](const std::vector<int>& end, int centre) {
+          std::vector<const Frame*> out = {&frames[centre]};
+          const int stride = std::max(1, int(end.size() + 4) / 5);
+          for (size_t k = 0; k < end.size(); k += stride)
+            if (end[k] != centre) out.push_back(&frames[end[k]]);
+          return out;
+        };
+        const int inliers = TwoViewInliers(probes(ei, cand.i), probes(ej, cand.j), opt);
+        lj["two_view_inliers"] = inliers;
+        if (inliers < opt.loop_min_inliers)
+          reason = "the two frames share " + std::to_string(inliers) + " verified matches (< " + std::to_string(opt.loop_min_inliers) + ")";
+      }
       PoseGraphEdge edge;
+      Prediction L;
       if (reason.empty()) {
         std::vector<int> loop_frames = ei;
         loop_frames.insert(loop_frames.end(), ej.begin(), ej.end());
         nlohmann::json lrep;
         double secs = 0;
         bool reused = false;
-        const Prediction L = SolveUnit(setup.work_dir + "/" + Stem("loop", cand.i, cand.j), frames, loop_frames, solve, &lrep, &secs, &reused);
+        try {
+          L = SolveUnit(setup.work_dir + "/" + Stem("loop", cand.i, cand.j), frames, loop_frames, ChunkUnitKind::kLoop, solve, &lrep, &secs, &reused);
+        } catch (const UnitUnsolved& e) {
+          // A loop chunk the core cannot solve is a rejected loop, not a failed run.
+          reason = std::string("the core could not solve the loop chunk (") + e.what() + ")";
+        }
         lj["seconds"] = secs;
+      }
+      if (reason.empty()) {
         std::vector<int> li, lj_local;
         for (size_t k = 0; k < ei.size(); ++k) li.push_back(int(k));
         for (size_t k = 0; k < ej.size(); ++k) lj_local.push_back(int(ei.size() + k));
@@ -263,6 +316,9 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
         lj["edge"] = int(edges.size());
         edges.push_back(edge);
         ++accepted;
+        loops_between.insert({std::min(A, B), std::max(A, B)});
+        ++loops_of_chunk[A];
+        ++loops_of_chunk[B];
       }
       rep["loops"].push_back(lj);
       lp.Tick();

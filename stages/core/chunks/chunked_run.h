@@ -15,9 +15,13 @@
 
 namespace dage {
 
+// What a unit of frames is: a chunk (a contiguous stretch of the sequence, in order) or a loop
+// chunk (two short stretches far apart in the sequence that retrieval says see one place).
+enum class ChunkUnitKind { kChunk, kLoop };
+
 // Solves a set of frames (images loaded) as the core would solve a whole sequence; report gets
 // the core's own report.
-using ChunkSolver = std::function<Prediction(const std::vector<Frame>& frames, nlohmann::json* report)>;
+using ChunkSolver = std::function<Prediction(const std::vector<Frame>& frames, ChunkUnitKind kind, nlohmann::json* report)>;
 
 struct ChunkedRunSetup {
   std::string work_dir;  // the chunks' sub-workspaces: kept across an interrupted run

@@ -6,6 +6,7 @@
 
 #include "export/frames_io.h"
 #include "stages/core/classical/features.h"
+#include "stages/core/classical/matching.h"
 #include "stages/core/classical/retrieval.h"
 
 namespace dage {
@@ -23,6 +24,20 @@ ImageFeatures FeaturesOf(const Frame& f, const FeatureOptions& fo) {
 }
 
 }  // namespace
+
+int TwoViewInliers(const std::vector<const Frame*>& end_a, const std::vector<const Frame*>& end_b, const ChunkOptions& o) {
+  const FeatureOptions fo = RetrievalFeatureOptions(o);
+  std::vector<ImageFeatures> feats;
+  for (const Frame* f : end_a) feats.push_back(FeaturesOf(*f, fo));
+  for (const Frame* f : end_b) feats.push_back(FeaturesOf(*f, fo));
+  std::vector<std::pair<int, int>> pairs;
+  for (int i = 0; i < int(end_a.size()); ++i)
+    for (int j = 0; j < int(end_b.size()); ++j) pairs.push_back({i, int(end_a.size()) + j});
+  const std::vector<Eigen::Matrix3d> K(feats.size(), Eigen::Matrix3d::Identity());  // unused: the focal is not assumed
+  int best = 0;
+  for (const auto& v : MatchAndVerify(feats, pairs, K, false, MatchingOptions{})) best = std::max(best, int(v.matches.size()));
+  return best;
+}
 
 RetrievalIndex BuildRetrievalIndex(const std::vector<Frame>& frames, const ChunkOptions& o) {
   RetrievalIndex index;

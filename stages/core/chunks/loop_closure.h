@@ -35,6 +35,12 @@ std::vector<LoopCandidate> FindLoopCandidates(const RetrievalIndex& index, int c
 // -1 when either frame has no pointmap.
 double PointmapOverlap(const FramePrediction& a, const FramePrediction& b, double depth_tolerance = 0.05);
 
+// The most matches that survive two-view verification (fundamental matrix RANSAC on
+// retrieval-size SIFT features) between any frame of end_a and any of end_b: the cheap geometric
+// check a loop candidate passes before a loop chunk is solved for it. A few frames per end, since
+// the two centre frames of a true loop may look at the place from too different angles.
+int TwoViewInliers(const std::vector<const Frame*>& end_a, const std::vector<const Frame*>& end_b, const ChunkOptions& options);
+
 // Sparse points of a prediction observed in at least one frame of each list.
 int SharedTrackPoints(const Prediction& p, const std::vector<int>& frames_a, const std::vector<int>& frames_b);
 
