@@ -209,6 +209,40 @@ TEST(ChunkedRun, NoLoopIsAcceptedOnATrajectoryThatNeverComesBack) {
   EXPECT_EQ(r.report["registered"].get<int>(), 300);
 }
 
+// A core that cannot solve loop chunks (the two ends too far apart for it, say): every loop is
+// rejected with that reason, the chunks are still joined, and a resumed run does not ask the
+// core again for a loop chunk it already failed on.
+TEST(ChunkedRun, ALoopChunkTheCoreCannotSolveIsARejectedLoopNotAFailedRun) {
+  const LongScene s = MakeLongScene("loop600", 600, 1080);
+  test::TempDir ws("chunks-loop-fails");
+  ChunkOptions o;
+  o.size = 60;
+  o.overlap = 30;
+  const ChunkSolver truth = MakeGroundTruthCore(s.dir, {});
+  int loop_calls = 0;
+  const ChunkSolver refusing = [&](const std::vector<Frame>& f, ChunkUnitKind kind, nlohmann::json* r) {
+    if (kind == ChunkUnitKind::kLoop) {
+      ++loop_calls;
+      Fail("", "no initial pair in this loop chunk", "none");
+    }
+    return truth(f, kind, r);
+  };
+  ChunkedRunSetup setup{ws / "work", ws / "out", false};
+  const nlohmann::json first = RunChunked(s.frames, o, refusing, setup);
+  EXPECT_EQ(first["registered"].get<int>(), 600);
+  EXPECT_EQ(first["loops_accepted"].get<int>(), 0);
+  ASSERT_GT(loop_calls, 0);
+  int unsolved = 0;
+  for (const auto& l : first["loops"])
+    if (l.value("reason", "").find("could not solve the loop chunk") != std::string::npos) ++unsolved;
+  EXPECT_EQ(unsolved, loop_calls);
+  std::filesystem::remove_all(ws / "out");
+  const int calls_first = loop_calls;
+  const nlohmann::json second = RunChunked(s.frames, o, refusing, setup);
+  EXPECT_EQ(loop_calls, calls_first) << "a resumed run solved a failed loop chunk again";
+  EXPECT_EQ(second["loops"].size(), first["loops"].size());
+}
+
 TEST(ChunkedRun, AMetricCoreIsJoinedBySe3AndAResumedRunReusesEveryChunk) {
   const LongScene s = MakeLongScene("metric150", 150, 200);
   test::TempDir ws("chunks-metric");
