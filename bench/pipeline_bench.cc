@@ -1,5 +1,6 @@
 // Speed and memory of the classical core and of fuse + mesh (Google Benchmark).
 //   ./build/bench/pipeline_bench --benchmark_filter=Sparse     (needs ../shared/datasets)
+//   ./build/bench/pipeline_bench --benchmark_filter=GivenIntrinsics
 //   ./build/bench/pipeline_bench --benchmark_filter=PatchMatch
 //   ./build/bench/pipeline_bench --benchmark_filter=FuseMesh
 #include <benchmark/benchmark.h>
@@ -13,6 +14,7 @@
 #include <random>
 #include <spdlog/spdlog.h>
 
+#include "datasets/intrinsics_spec.h"
 #include "datasets/loaders.h"
 #include "datasets/synthetic_scene.h"
 #include "stages/core/classical/classical_core.h"
@@ -78,6 +80,42 @@ static void BM_ClassicalSparseTemple(benchmark::State& state) {
   state.counters["peak_rss_GiB"] = PeakRssGiB();
 }
 BENCHMARK(BM_ClassicalSparseTemple)->Unit(benchmark::kSecond)->Iterations(1);
+
+// The sparse part on 50 frames of 7-Scenes (every 4th) with the camera given: every bundle
+// adjustment holds the intrinsics, the case of a calibrated rig or a chunk of a video.
+static void BM_ClassicalSparseGivenIntrinsics(benchmark::State& state) {
+  const std::string dir = std::string(DAGE_BENCH_SHARED_DIR) + "/datasets/7scenes-seq";
+  if (!std::filesystem::exists(dir)) {
+    state.SkipWithError("../shared/datasets/7scenes-seq absent");
+    return;
+  }
+  SelectOptions sel;
+  sel.every = 4;
+  sel.with_depth = false;
+  const GroundTruth gt = Load7Scenes(dir, sel);
+  std::vector<cv::Mat> imgs;
+  for (const auto& p : gt.image_paths) {
+    cv::Mat m = cv::imread(p);
+    cv::cvtColor(m, m, cv::COLOR_BGR2RGB);
+    imgs.push_back(m);
+  }
+  std::vector<Frame> frames = Frames(imgs);
+  for (size_t i = 0; i < frames.size(); ++i) frames[i].name = gt.names[i];
+  ClassicalOptions opt;
+  opt.dense = false;
+  const KnownIntrinsics known = KnownIntrinsics::Shared(gt.intrinsics[0]);
+  for (auto _ : state) {
+    ClassicalReport rep;
+    const Prediction p = RunClassicalCore(frames, opt, &known, &rep);
+    state.counters["registered"] = rep.registered;
+    state.counters["seconds_sparse"] = rep.seconds_sparse;
+    std::vector<Pose> est, ref;
+    for (size_t i = 0; i < p.frames.size(); ++i)
+      if (p.frames[i].registered) est.push_back(p.frames[i].pose), ref.push_back(gt.poses[i]);
+    state.counters["ate_cm"] = 100.0 * EvaluateTrajectory(est, ref, true).ate_rmse;
+  }
+}
+BENCHMARK(BM_ClassicalSparseGivenIntrinsics)->Unit(benchmark::kSecond)->Iterations(1);
 
 // PatchMatch stereo per 640x480 frame with ground-truth poses and intrinsics, and its depth
 // accuracy against the ground-truth depth (median-scaled AbsRel over the pixels both have;

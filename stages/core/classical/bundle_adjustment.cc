@@ -3,6 +3,7 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
+#include <array>
 #include <cmath>
 #include <memory>
 
@@ -29,6 +30,22 @@ struct ReprojectionCost {
     return true;
   }
   double u, v;
+};
+
+// The same residual for a camera whose intrinsics the adjustment holds (given cameras, or
+// nothing of the camera refined): the intrinsics are constants of the functor, so automatic
+// differentiation carries 10 partial derivatives instead of 17, the most of a bundle
+// adjustment's time. The residual is computed by the same arithmetic as ReprojectionCost.
+struct FixedCameraReprojectionCost {
+  FixedCameraReprojectionCost(double u, double v, const std::array<double, kCameraParams>& cam) : u(u), v(v), cam(cam) {}
+  template <typename T>
+  bool operator()(const T* q, const T* t, const T* X, T* res) const {
+    T c[kCameraParams];
+    for (int k = 0; k < kCameraParams; ++k) c[k] = T(cam[k]);
+    return ReprojectionCost(u, v)(c, q, t, X, res);
+  }
+  double u, v;
+  std::array<double, kCameraParams> cam;
 };
 
 // (cx, cy) - (cx0, cy0) in units of sigma: a principal point the observations do not pin down
@@ -90,6 +107,14 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   ceres::HuberLoss loss(opt.huber_px);
   ceres::QuaternionManifold qman;
   // Per camera, the parameters held: those not refined and the lens terms its model lacks.
+  std::vector<std::vector<int>> held(cams.size());
+  for (size_t c = 0; c < cams.size(); ++c) {
+    if (!opt.refine_focal) held[c].push_back(0);
+    if (!opt.refine_principal_point) held[c].insert(held[c].end(), {1, 2});
+    const int free_lens = opt.refine_lens ? LensParameterCount(r.cameras[c].model) : 0;
+    for (int k = free_lens; k < 4; ++k) held[c].push_back(3 + k);
+  }
+  auto camera_fixed = [&](int c) { return int(held[c].size()) == kCameraParams; };
   std::vector<std::unique_ptr<ceres::SubsetManifold>> camera_manifolds;
   std::vector<char> used_img(ni, 0), used_cam(cams.size(), 0);
   for (auto& tr : r.tracks) {
@@ -100,9 +125,14 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
     if (!any_variable) continue;
     for (const auto& o : tr.observations) {
       const Eigen::Vector2d& p = r.keypoints[o.frame][o.keypoint];
-      auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, kCameraParams, 4, 3, 3>(new ReprojectionCost(p.x(), p.y()));
       const int c = r.images[o.frame].camera;
-      problem.AddResidualBlock(cost, &loss, cams[c].data(), qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
+      if (camera_fixed(c)) {
+        auto* cost = new ceres::AutoDiffCostFunction<FixedCameraReprojectionCost, 2, 4, 3, 3>(new FixedCameraReprojectionCost(p.x(), p.y(), cams[c]));
+        problem.AddResidualBlock(cost, &loss, qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
+      } else {
+        auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, kCameraParams, 4, 3, 3>(new ReprojectionCost(p.x(), p.y()));
+        problem.AddResidualBlock(cost, &loss, cams[c].data(), qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
+      }
       used_img[o.frame] = 1;
       used_cam[c] = 1;
       ++rep.residuals;
@@ -119,16 +149,10 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
     }
   }
   for (size_t c = 0; c < cams.size(); ++c) {
-    if (!used_cam[c]) continue;
-    std::vector<int> held;
-    if (!opt.refine_focal) held.push_back(0);
-    if (!opt.refine_principal_point) held.insert(held.end(), {1, 2});
-    const int free_lens = opt.refine_lens ? LensParameterCount(r.cameras[c].model) : 0;
-    for (int k = free_lens; k < 4; ++k) held.push_back(3 + k);
-    if (int(held.size()) == kCameraParams) {
-      problem.SetParameterBlockConstant(cams[c].data());
-    } else if (!held.empty()) {
-      camera_manifolds.push_back(std::make_unique<ceres::SubsetManifold>(kCameraParams, held));
+    // A held camera is not a parameter block of the problem at all (see FixedCameraReprojectionCost).
+    if (!used_cam[c] || camera_fixed(int(c))) continue;
+    if (!held[c].empty()) {
+      camera_manifolds.push_back(std::make_unique<ceres::SubsetManifold>(kCameraParams, held[c]));
       problem.SetManifold(cams[c].data(), camera_manifolds.back().get());
     }
     if (opt.refine_principal_point && opt.principal_point_prior_px > 0)
