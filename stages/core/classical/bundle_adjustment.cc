@@ -48,6 +48,22 @@ struct FixedCameraReprojectionCost {
   std::array<double, kCameraParams> cam;
 };
 
+// The same residual for a camera of which only the focal length is refined (the incremental
+// mapper's adjustments before the lens and the principal point are freed): the focal is its
+// own one-value parameter block, the rest constants (11 partial derivatives instead of 17).
+struct FocalOnlyReprojectionCost {
+  FocalOnlyReprojectionCost(double u, double v, const std::array<double, kCameraParams>& cam) : u(u), v(v), cam(cam) {}
+  template <typename T>
+  bool operator()(const T* f, const T* q, const T* t, const T* X, T* res) const {
+    T c[kCameraParams];
+    c[0] = f[0];
+    for (int k = 1; k < kCameraParams; ++k) c[k] = T(cam[k]);
+    return ReprojectionCost(u, v)(c, q, t, X, res);
+  }
+  double u, v;
+  std::array<double, kCameraParams> cam;
+};
+
 // (cx, cy) - (cx0, cy0) in units of sigma: a principal point the observations do not pin down
 // (a ring of cameras at one height trades cy for a common tilt) stays where it started.
 struct PrincipalPointPrior {
@@ -115,6 +131,7 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
     for (int k = free_lens; k < 4; ++k) held[c].push_back(3 + k);
   }
   auto camera_fixed = [&](int c) { return int(held[c].size()) == kCameraParams; };
+  auto focal_only = [&](int c) { return int(held[c].size()) == kCameraParams - 1 && held[c].front() != 0; };
   std::vector<std::unique_ptr<ceres::SubsetManifold>> camera_manifolds;
   std::vector<char> used_img(ni, 0), used_cam(cams.size(), 0);
   for (auto& tr : r.tracks) {
@@ -129,6 +146,10 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
       if (camera_fixed(c)) {
         auto* cost = new ceres::AutoDiffCostFunction<FixedCameraReprojectionCost, 2, 4, 3, 3>(new FixedCameraReprojectionCost(p.x(), p.y(), cams[c]));
         problem.AddResidualBlock(cost, &loss, qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
+      } else if (focal_only(c)) {
+        // The block is the camera's first value: the focal.
+        auto* cost = new ceres::AutoDiffCostFunction<FocalOnlyReprojectionCost, 2, 1, 4, 3, 3>(new FocalOnlyReprojectionCost(p.x(), p.y(), cams[c]));
+        problem.AddResidualBlock(cost, &loss, cams[c].data(), qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
       } else {
         auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, kCameraParams, 4, 3, 3>(new ReprojectionCost(p.x(), p.y()));
         problem.AddResidualBlock(cost, &loss, cams[c].data(), qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
@@ -151,7 +172,7 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   for (size_t c = 0; c < cams.size(); ++c) {
     // A held camera is not a parameter block of the problem at all (see FixedCameraReprojectionCost).
     if (!used_cam[c] || camera_fixed(int(c))) continue;
-    if (!held[c].empty()) {
+    if (!held[c].empty() && !focal_only(int(c))) {
       camera_manifolds.push_back(std::make_unique<ceres::SubsetManifold>(kCameraParams, held[c]));
       problem.SetManifold(cams[c].data(), camera_manifolds.back().get());
     }
