@@ -32,31 +32,26 @@ struct ReprojectionCost {
   double u, v;
 };
 
-// The same residual for a camera whose intrinsics the adjustment holds (given cameras, or
-// nothing of the camera refined): the intrinsics are constants of the functor, so automatic
-// differentiation carries 10 partial derivatives instead of 17, the most of a bundle
-// adjustment's time. The residual is computed by the same arithmetic as ReprojectionCost.
-struct FixedCameraReprojectionCost {
-  FixedCameraReprojectionCost(double u, double v, const std::array<double, kCameraParams>& cam) : u(u), v(v), cam(cam) {}
+// The same residual with the camera's held intrinsics as constants of the functor, so automatic
+// differentiation carries only the free parameters' derivatives (most of a bundle adjustment's
+// time): with the whole camera held (given cameras, or nothing of it refined) 10 instead of 17;
+// with only the focal refined (the incremental mapper's adjustments before the lens and the
+// principal point are freed), the focal as a one-value block, 11. Same arithmetic as
+// ReprojectionCost.
+struct HeldCameraReprojectionCost {
+  HeldCameraReprojectionCost(double u, double v, const std::array<double, kCameraParams>& cam) : u(u), v(v), cam(cam) {}
   template <typename T>
   bool operator()(const T* q, const T* t, const T* X, T* res) const {
-    T c[kCameraParams];
-    for (int k = 0; k < kCameraParams; ++k) c[k] = T(cam[k]);
-    return ReprojectionCost(u, v)(c, q, t, X, res);
+    return Residual(T(cam[0]), q, t, X, res);
   }
-  double u, v;
-  std::array<double, kCameraParams> cam;
-};
-
-// The same residual for a camera of which only the focal length is refined (the incremental
-// mapper's adjustments before the lens and the principal point are freed): the focal is its
-// own one-value parameter block, the rest constants (11 partial derivatives instead of 17).
-struct FocalOnlyReprojectionCost {
-  FocalOnlyReprojectionCost(double u, double v, const std::array<double, kCameraParams>& cam) : u(u), v(v), cam(cam) {}
   template <typename T>
   bool operator()(const T* f, const T* q, const T* t, const T* X, T* res) const {
+    return Residual(f[0], q, t, X, res);
+  }
+  template <typename T>
+  bool Residual(const T& f, const T* q, const T* t, const T* X, T* res) const {
     T c[kCameraParams];
-    c[0] = f[0];
+    c[0] = f;
     for (int k = 1; k < kCameraParams; ++k) c[k] = T(cam[k]);
     return ReprojectionCost(u, v)(c, q, t, X, res);
   }
@@ -144,11 +139,11 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
       const Eigen::Vector2d& p = r.keypoints[o.frame][o.keypoint];
       const int c = r.images[o.frame].camera;
       if (camera_fixed(c)) {
-        auto* cost = new ceres::AutoDiffCostFunction<FixedCameraReprojectionCost, 2, 4, 3, 3>(new FixedCameraReprojectionCost(p.x(), p.y(), cams[c]));
+        auto* cost = new ceres::AutoDiffCostFunction<HeldCameraReprojectionCost, 2, 4, 3, 3>(new HeldCameraReprojectionCost(p.x(), p.y(), cams[c]));
         problem.AddResidualBlock(cost, &loss, qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
       } else if (focal_only(c)) {
         // The block is the camera's first value: the focal.
-        auto* cost = new ceres::AutoDiffCostFunction<FocalOnlyReprojectionCost, 2, 1, 4, 3, 3>(new FocalOnlyReprojectionCost(p.x(), p.y(), cams[c]));
+        auto* cost = new ceres::AutoDiffCostFunction<HeldCameraReprojectionCost, 2, 1, 4, 3, 3>(new HeldCameraReprojectionCost(p.x(), p.y(), cams[c]));
         problem.AddResidualBlock(cost, &loss, cams[c].data(), qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
       } else {
         auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, kCameraParams, 4, 3, 3>(new ReprojectionCost(p.x(), p.y()));
@@ -170,7 +165,7 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
     }
   }
   for (size_t c = 0; c < cams.size(); ++c) {
-    // A held camera is not a parameter block of the problem at all (see FixedCameraReprojectionCost).
+    // A held camera is not a parameter block of the problem at all (see HeldCameraReprojectionCost).
     if (!used_cam[c] || camera_fixed(int(c))) continue;
     if (!held[c].empty() && !focal_only(int(c))) {
       camera_manifolds.push_back(std::make_unique<ceres::SubsetManifold>(kCameraParams, held[c]));
