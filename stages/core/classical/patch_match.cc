@@ -508,7 +508,12 @@ int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt
   // resolution, their cameras, its depth range, seeds and prior, the levels and the options
   // (which the stage key, and so unit_dir, already names).
   PatchMatchUnitStore store(unit_dir);
-  auto add_view = [&](UnitFingerprint& fp, int i) {
+  // Each view (image, camera, pose) digested once; a frame's fingerprint names its own view's
+  // digest and its sources'.
+  std::vector<std::string> view_fp(n);
+  for (int i = 0; i < n; ++i) {
+    if (!pred.frames[i].registered) continue;
+    UnitFingerprint fp;
     fp.Add(pred.frames[i].name);
     const Intrinsics& k = intr[0][i];
     for (double v : {k.fx, k.fy, k.cx, k.cy}) fp.Add(v);
@@ -516,14 +521,15 @@ int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt
     fp.Add(pred.frames[i].pose.R.data(), 9 * sizeof(double));
     fp.Add(pred.frames[i].pose.t.data(), 3 * sizeof(double));
     fp.AddVector(gray[0][i].px);
-  };
+    view_fp[i] = fp.Digest();
+  }
   std::vector<std::string> photo_fp(n);
   for (int r = 0; r < n; ++r) {
     if (!pred.frames[r].registered || setup[r].srcs.empty()) continue;
     UnitFingerprint fp;
     fp.Add(levels), fp.Add(setup[r].dmin), fp.Add(setup[r].dmax), fp.Add(opt.seed);
-    add_view(fp, r);
-    for (int s : setup[r].srcs) add_view(fp, s);
+    fp.Add(view_fp[r]);
+    for (int s : setup[r].srcs) fp.Add(view_fp[s]);
     for (const auto& sd : setup[r].seeds) fp.Add(sd.x), fp.Add(sd.y), fp.Add(sd.depth);
     fp.Add(int(prior[r].empty()));
     if (!prior[r].empty()) fp.Add(prior[r].data, prior[r].total() * prior[r].elemSize());
