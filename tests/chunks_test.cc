@@ -158,6 +158,13 @@ double CentreRmse(const Prediction& p, const GroundTruth& gt) {
   return std::sqrt(e2 / std::max<size_t>(1, a.size()));
 }
 
+ChunkOptions ChunksOf(int size, int overlap) {
+  ChunkOptions o;
+  o.size = size;
+  o.overlap = overlap;
+  return o;
+}
+
 struct ChunkedOutcome {
   double rmse = 0, floor = 0;
   nlohmann::json report;
@@ -184,9 +191,7 @@ ChunkedOutcome RunOnScene(const LongScene& s, const std::string& ws, ChunkOption
 TEST(ChunkedRun, LoopClosureBringsALongLoopBackToTheChunkNoiseFloor) {
   const LongScene s = MakeLongScene("loop600", 600, 1080);  // three laps of the circle
   test::TempDir with("chunks-with"), without("chunks-without");
-  ChunkOptions o;
-  o.size = 60;
-  o.overlap = 30;
+  ChunkOptions o = ChunksOf(60, 30);
   const ChunkedOutcome closed = RunOnScene(s, with.path(), o);
   o.loops = false;
   const ChunkedOutcome open = RunOnScene(s, without.path(), o);
@@ -201,9 +206,7 @@ TEST(ChunkedRun, LoopClosureBringsALongLoopBackToTheChunkNoiseFloor) {
 TEST(ChunkedRun, NoLoopIsAcceptedOnATrajectoryThatNeverComesBack) {
   const LongScene s = MakeLongScene("open300", 300, 270);
   test::TempDir ws("chunks-open");
-  ChunkOptions o;
-  o.size = 60;
-  o.overlap = 30;
+  ChunkOptions o = ChunksOf(60, 30);
   const ChunkedOutcome r = RunOnScene(s, ws.path(), o);
   EXPECT_EQ(r.report["loops_accepted"].get<int>(), 0) << r.report["loops"].dump(1);
   EXPECT_EQ(r.report["registered"].get<int>(), 300);
@@ -215,9 +218,7 @@ TEST(ChunkedRun, NoLoopIsAcceptedOnATrajectoryThatNeverComesBack) {
 TEST(ChunkedRun, ALoopChunkTheCoreCannotSolveIsARejectedLoopNotAFailedRun) {
   const LongScene s = MakeLongScene("loop600", 600, 1080);
   test::TempDir ws("chunks-loop-fails");
-  ChunkOptions o;
-  o.size = 60;
-  o.overlap = 30;
+  ChunkOptions o = ChunksOf(60, 30);
   const ChunkSolver truth = MakeGroundTruthCore(s.dir, {});
   int loop_calls = 0;
   const ChunkSolver refusing = [&](const std::vector<Frame>& f, ChunkUnitKind kind, nlohmann::json* r) {
@@ -246,9 +247,7 @@ TEST(ChunkedRun, ALoopChunkTheCoreCannotSolveIsARejectedLoopNotAFailedRun) {
 TEST(ChunkedRun, AMetricCoreIsJoinedBySe3AndAResumedRunReusesEveryChunk) {
   const LongScene s = MakeLongScene("metric150", 150, 200);
   test::TempDir ws("chunks-metric");
-  ChunkOptions o;
-  o.size = 40;
-  o.overlap = 15;
+  ChunkOptions o = ChunksOf(40, 15);
   GroundTruthCoreNoise noise;
   noise.metric = true;
   const ChunkedOutcome first = RunOnScene(s, ws.path(), o, noise);

@@ -53,12 +53,13 @@ Prediction SolveUnit(const std::string& dir, const std::vector<Frame>& all, cons
   std::vector<std::string> names;
   for (int i : idx) names.push_back(all[i].name);
   *reused = false;
+  const bool same_frames = ReadLines(dir + "/frames.txt") == names;
   // A unit the core could not solve says so in failed.txt; a resumed run does not try again.
-  if (fs::exists(dir + "/failed.txt") && ReadLines(dir + "/frames.txt") == names) {
+  if (same_frames && fs::exists(dir + "/failed.txt")) {
     *reused = true;
     throw UnitUnsolved(ReadFile(dir + "/failed.txt"));
   }
-  if (fs::exists(dir + "/prediction.json") && ReadLines(dir + "/frames.txt") == names) {
+  if (same_frames && fs::exists(dir + "/prediction.json")) {
     *reused = true;
     if (fs::exists(dir + "/report.json")) *report = ReadJsonFile(dir + "/report.json");
     *seconds = report->value("seconds_unit", 0.0);
@@ -229,10 +230,11 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
       // Which candidates are worth a loop chunk: the strongest first, one accepted loop per
       // chunk pair, none between neighbouring chunks (their overlap joins them already), and a
       // few per chunk.
+      const std::pair<int, int> chunk_pair{std::min(A, B), std::max(A, B)};
       std::string reason;
       if (A == B) reason = "both ends lie in one chunk";
       else if (std::abs(A - B) == 1) reason = "the ends lie in neighbouring chunks, which their overlap already joins";
-      else if (loops_between.count({std::min(A, B), std::max(A, B)})) reason = "these two chunks are already joined by a stronger loop";
+      else if (loops_between.count(chunk_pair)) reason = "these two chunks are already joined by a stronger loop";
       else if (loops_of_chunk[A] >= opt.loop_max_per_chunk || loops_of_chunk[B] >= opt.loop_max_per_chunk)
         reason = "chunk " + std::to_string(loops_of_chunk[A] >= opt.loop_max_per_chunk ? A : B) + " already has " +
                  std::to_string(opt.loop_max_per_chunk) + " loops (--Chunks.loop_max_per_chunk)";
@@ -316,7 +318,7 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
         lj["edge"] = int(edges.size());
         edges.push_back(edge);
         ++accepted;
-        loops_between.insert({std::min(A, B), std::max(A, B)});
+        loops_between.insert(chunk_pair);
         ++loops_of_chunk[A];
         ++loops_of_chunk[B];
       }
