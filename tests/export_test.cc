@@ -292,16 +292,17 @@ TEST(ColmapReaders, RejectBadFiles) {
 TEST(OtherFormats, BundlerGlbAndPlyFromAPrediction) {
   const auto& sc = test::CachedScene(320, 240, 10);
   const Prediction pred = test::PredictionFromScene(sc);
-  const auto frames = test::FramesOf(sc);
+  auto frames = test::FramesOf(sc);
   test::TempDir t("formats");
-  // Frames as ingest stores them, for the Bundler image copies.
+  // Frames as ingest records them (the file each came from), for the Bundler image copies.
   fs::create_directories(t / "frames");
   for (size_t i = 0; i < frames.size(); ++i) {
     char nm[32];
     std::snprintf(nm, sizeof nm, "%05zu.png", i);
     cv::Mat bgr;
     cv::cvtColor(frames[i].image, bgr, cv::COLOR_RGB2BGR);
-    cv::imwrite(t / ("frames/" + std::string(nm)), bgr);
+    frames[i].image_path = t / ("frames/" + std::string(nm));
+    cv::imwrite(frames[i].image_path, bgr);
   }
   PointCloud cloud;
   for (int k = 0; k < 1000; ++k) {
@@ -313,7 +314,7 @@ TEST(OtherFormats, BundlerGlbAndPlyFromAPrediction) {
   opt.formats = "bundler,glb,ply,colmap-txt";
   opt.max_points = 2000;
   opt.voxel_rel = 0.01;
-  RunExport(t / "frames", frames, pred, t / "cloud.ply", "", t / "out", opt);
+  RunExport(frames, pred, t / "cloud.ply", "", t / "out", opt);
   // Bundler: header counts match the COLMAP model written alongside.
   std::ifstream b(t / "out/bundler/bundle.out");
   std::string header;

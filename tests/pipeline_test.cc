@@ -303,3 +303,18 @@ TEST(Interop, FromColmapKeepsTheModelsPoses) {
   EXPECT_NE(exported.find(" SIMPLE_RADIAL "), std::string::npos) << exported;
   EXPECT_NE(exported.find(" 0.05"), std::string::npos) << exported;
 }
+
+// README's first command: the demo renders its scene, runs every stage and every export format,
+// and its evaluation holds the numbers the demo is meant to show.
+TEST(Demo, RunsEveryStageAndEveryFormatAndMeetsItsAccuracy) {
+  test::TempDir t("demo");
+  std::string out;
+  ASSERT_EQ(test::RunDage("demo -o " + (t / "ws"), &out), 0) << out;
+  for (const char* p : {"export/sparse/0/images.bin", "export/dense/stereo/patch-match.cfg", "export/bundler/bundle.out", "export/scene.glb",
+                        "mesh/mesh.ply", "eval/report.html"})
+    EXPECT_TRUE(fs::exists(t / ("ws/" + std::string(p)))) << p;
+  const auto s = ReadJsonFile(t / "ws/eval/summary.json");
+  EXPECT_EQ(s["poses"]["registered"].get<int>(), s["poses"]["total"].get<int>());
+  EXPECT_LT(s["poses"]["ate_rmse_rel_extent"].get<double>(), 1e-3);
+  EXPECT_GT(s["cloud"]["fscore"].get<double>(), 0.8);
+}

@@ -20,7 +20,7 @@ class ExportStage : public Stage {
     const auto frames = LoadFrames(frames_dir);
     const Prediction pred = ReadPrediction(ctx.prediction_dir);
     const std::string cloud = ctx.StageDir("fuse") + "/cloud.ply", mesh = ctx.StageDir("mesh") + "/mesh.ply";
-    RunExport(frames_dir, frames, pred, fs::exists(cloud) ? cloud : "", fs::exists(mesh) ? mesh : "", ctx.out_dir, o_);
+    RunExport(frames, pred, fs::exists(cloud) ? cloud : "", fs::exists(mesh) ? mesh : "", ctx.out_dir, o_);
   }
 
  private:

@@ -25,7 +25,7 @@ std::vector<std::string> Split(const std::string& s) {
 
 }  // namespace
 
-void RunExport(const std::string& frames_dir, const std::vector<Frame>& frames, const Prediction& pred, const std::string& cloud_ply,
+void RunExport(const std::vector<Frame>& frames, const Prediction& pred, const std::string& cloud_ply,
                const std::string& mesh_ply, const std::string& out_dir, const ExportOptions& opt) {
   const auto formats = Split(opt.formats);
   for (const auto& f : formats)
@@ -52,12 +52,9 @@ void RunExport(const std::string& frames_dir, const std::vector<Frame>& frames, 
     WritePly(out_dir + "/sparse.ply", sparse, opt.ascii_ply);
   }
   if (want("bundler")) {
-    std::map<std::string, std::string> frame_files;  // image name -> ingested frame file
-    for (size_t i = 0; i < frames.size() && i < pred.frames.size(); ++i) {
-      char src[32];
-      std::snprintf(src, sizeof src, "%05zu.png", i);
-      frame_files[pred.frames[i].name] = frames_dir + "/" + src;
-    }
+    std::map<std::string, std::string> frame_files;  // image name -> the file ingest recorded for it
+    for (size_t i = 0; i < frames.size() && i < pred.frames.size(); ++i)
+      if (!frames[i].image_path.empty()) frame_files[pred.frames[i].name] = frames[i].image_path;
     WriteBundler(out_dir + "/bundler", model, frame_files);
   }
   if (want("glb")) WriteGlb(out_dir + "/scene.glb", cloud.size() ? &cloud : nullptr, mesh.faces.empty() ? nullptr : &mesh, pred);

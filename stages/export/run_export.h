@@ -15,8 +15,9 @@ namespace dage {
 // the sparse model or from the pointmaps (occlusion-tested projections).
 ColmapModel BuildColmapModel(const std::vector<Frame>& frames, const Prediction& pred, const ExportOptions& opt);
 
-// Writes every requested format under out_dir. frames_dir holds the ingested images.
-void RunExport(const std::string& frames_dir, const std::vector<Frame>& frames, const Prediction& pred, const std::string& cloud_ply,
+// Writes every requested format under out_dir. The Bundler export copies each frame's image from
+// the file ingest recorded for it (Frame::image_path).
+void RunExport(const std::vector<Frame>& frames, const Prediction& pred, const std::string& cloud_ply,
                const std::string& mesh_ply, const std::string& out_dir, const ExportOptions& opt);
 
 }  // namespace dage
