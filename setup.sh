@@ -8,6 +8,7 @@ PACKAGES=(
   libcli11-dev nlohmann-json3-dev libspdlog-dev libgtest-dev libbenchmark-dev libxxhash-dev libzip-dev
   libtinygltf-dev libexiv2-dev chromium libmatio-dev   # chromium: the report test; matio: DTU .mat masks
   clang-14 libclang-rt-14-dev   # libFuzzer + sanitizers for the fuzz targets
+  slurm-wlm munge   # the one-node Slurm cluster of the slurm test tier (tests/slurm/one_node_cluster.sh)
 )
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -16,6 +16,7 @@ bool IsTty() { return ::isatty(2) == 1; }
 std::atomic<bool> g_interrupt{false};
 
 void Progress::SetEnabled(bool on) { g_enabled = on; }
+bool Progress::Enabled() { return g_enabled; }
 void Progress::RequestInterrupt() { g_interrupt = true; }
 bool Progress::InterruptRequested() { return g_interrupt; }
 void Progress::ThrowIfInterrupted(const std::string& where) {

@@ -15,6 +15,7 @@ class Progress {
   void Tick(int n = 1);   // thread-safe
   void Done();
   static void SetEnabled(bool on);  // CLI: on for terminals or -v
+  static bool Enabled();
   // Set from the SIGINT handler; long loops call ThrowIfInterrupted() at frame boundaries.
   static void RequestInterrupt();
   static bool InterruptRequested();

@@ -3,12 +3,18 @@
 // fresh folder. pipeline/ runs the stages in order; a stage never includes pipeline/.
 #pragma once
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "base/options_model.h"
 
 namespace dage {
+
+// A stage may write this file into its folder for how the run went (seconds per part, units
+// reused): it is not an output, so it has no checksum in the manifest and does not enter later
+// stages' keys; two runs that compute the same outputs differ only in it.
+inline constexpr const char* kStageTimingFile = "timing.json";
 
 struct StageContext {
   std::string workspace;       // the workspace root
@@ -19,6 +25,16 @@ struct StageContext {
   std::string work_dir;
   // Folder of an earlier, finished stage ("<workspace>/<stage>").
   std::string StageDir(const std::string& stage) const { return workspace + "/" + stage; }
+};
+
+// A step of a stage's work made of units that are independent of each other, given the earlier
+// stages and the earlier phases of the same stage (PatchMatch: every frame's photometric map,
+// then every frame's geometric map). A unit writes only its own files under the stage's
+// work_dir, atomically, so it can run in another process or on another machine that sees the
+// workspace, and be re-run after a kill.
+struct WorkPhase {
+  std::string name;
+  int units = 0;
 };
 
 class Stage {
@@ -37,6 +53,15 @@ class Stage {
   virtual void Check() const {}
   // Does the work; writes report.json and, for a stage that changes poses, prediction.json.
   virtual void Run(const StageContext& ctx) = 0;
+  // The phases that may run as separate units before Run, which then finds their results in
+  // ctx.work_dir instead of computing them (empty: the stage is one unit, Run). Read after the
+  // earlier stages are done; the count may depend on their outputs (frames ingested).
+  virtual std::vector<WorkPhase> Phases(const StageContext& /*ctx*/) { return {}; }
+  // Computes unit `unit` (0-based) of phase `phase` of Phases() into ctx.work_dir.
+  virtual void RunUnit(const StageContext& ctx, const std::string& phase, int unit) {
+    (void)ctx, (void)unit;
+    throw std::logic_error("stage " + Name() + " has no phase " + phase);
+  }
 };
 
 using StageList = std::vector<std::unique_ptr<Stage>>;

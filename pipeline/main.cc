@@ -8,6 +8,7 @@
 
 #include <CLI/CLI.hpp>
 #include <csignal>
+#include <cstdlib>
 #include <map>
 #include <cstdio>
 #include <opencv2/core.hpp>
@@ -22,6 +23,8 @@
 #include "pipeline/net_command.h"
 #include "pipeline/pipeline.h"
 #include "pipeline/stage_registry.h"
+#include "pipeline/makespan.h"
+#include "pipeline/units.h"
 
 using namespace dage;
 
@@ -45,6 +48,12 @@ void AddPipelineFlags(CLI::App* c, PipelineFlags& f, RunOptions& run, const std:
   c->add_option("--from", run.from_stage, "Re-run from this stage on");
   c->add_option("--until", run.until_stage, "Stop after this stage");
   c->add_flag("--dry-run", run.dry_run, "Only print which stages would run");
+  c->add_option("--executor", run.executor, "Where units run: local (this process) or slurm (job arrays; the workspace must be on a file system every node sees)")
+      ->check(CLI::IsMember({"local", "slurm"}));
+  c->add_option("--partition", run.slurm.partition, "Slurm partition (default: the cluster's)");
+  c->add_option("--max-parallel", run.slurm.max_parallel, "Slurm: at most this many tasks of one array at once (0: no limit)");
+  c->add_option("--slurm-args", run.slurm.extra_args, "More sbatch arguments for every job, e.g. \"--time=2:00:00 --mem=8G\"");
+  c->add_option("--slurm-max-attempts", run.slurm.max_attempts, "Slurm: runs of one unit before the run stops")->check(CLI::PositiveNumber);
   f.values.Register(c, sections);
 }
 
@@ -58,6 +67,19 @@ void PrintOutcomes(const std::vector<StageOutcome>& out) {
 }
 
 // Index of the subcommand in argv (aliases are rewritten after it only), or argc.
+std::vector<std::string> SplitCommaList(const std::string& s) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (start <= s.size()) {
+    const size_t comma = s.find(',', start);
+    const std::string part = s.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    if (!part.empty()) out.push_back(part);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return out;
+}
+
 size_t SubcommandIndex(const std::vector<std::string>& args, const CLI::App& app) {
   for (size_t i = 1; i < args.size(); ++i) {
     if (args[i] == "--threads") { ++i; continue; }
@@ -142,13 +164,29 @@ int main(int argc, char** argv) {
   auto* options_cmd = app.add_subcommand("options", "List every stage option with its default, unit and help");
   options_cmd->add_flag("--json", options_json, "Print a config file of the defaults instead (for --config-file)");
 
+  std::string unit_ws, unit_stage, unit_name;
+  auto* run_unit = app.add_subcommand("run-unit", "Run one unit of a stage planned in a workspace (what each Slurm task runs)");
+  run_unit->add_option("WS", unit_ws, "Workspace folder")->required();
+  run_unit->add_option("STAGE", unit_stage, "Stage name")->required();
+  run_unit->add_option("UNIT", unit_name, "PHASE:INDEX (e.g. photometric:3) or finish")->required();
+
+  std::string makespan_ws, makespan_nodes = "1,4,16,64";
+  MakespanOptions makespan;
+  auto* makespan_cmd = app.add_subcommand("makespan", "Project a run's makespan on N nodes from its measured unit times");
+  makespan_cmd->add_option("WS", makespan_ws, "Workspace of a finished run")->required();
+  makespan_cmd->add_option("--images", makespan.images, "Project to this many images (0: as measured)");
+  makespan_cmd->add_option("--nodes", makespan_nodes, "Comma-separated node counts");
+  makespan_cmd->add_option("--cores-per-node", makespan.cores_per_node, "Cores of each node (0: as the measuring machine)");
+  makespan_cmd->add_option("--serial-exponent", makespan.serial_exponent, "One-unit phases grow as (images ratio)^this");
+
   DageNetFlags net_flags;
   auto* net = app.add_subcommand("net", "Run the DAGE network on images and dump its named intermediates");
   AddDageNetOptions(net, net_flags);
 
   std::vector<std::string> args(argv, argv + argc);
   const size_t sub = SubcommandIndex(args, app);
-  const bool rewrite = sub < args.size() && args[sub] != "net" && args[sub] != "synth" && args[sub] != "options";
+  const bool rewrite = sub < args.size() && args[sub] != "net" && args[sub] != "synth" && args[sub] != "options" && args[sub] != "run-unit" &&
+                       args[sub] != "makespan";
   if (rewrite) args = RewriteAliases(args, sub + 1);
   std::vector<char*> cargs;
   for (auto& a : args) cargs.push_back(a.data());
@@ -166,6 +204,8 @@ int main(int argc, char** argv) {
   spdlog::set_pattern("%^%l%$: %v");
   spdlog::set_level(verbose >= 2 ? spdlog::level::debug : verbose == 1 ? spdlog::level::info : spdlog::level::warn);
   Progress::SetEnabled(verbose > 0 || ::isatty(2));
+  // Inside a Slurm allocation the CPUs it grants, not the node's.
+  if (threads == 0 && std::getenv("SLURM_CPUS_PER_TASK")) threads = std::atoi(std::getenv("SLURM_CPUS_PER_TASK"));
   SetWorkerThreads(threads);
   std::signal(SIGINT, OnSigint);
   try {
@@ -204,6 +244,12 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*net) return RunDageNet(net_flags);
+    if (*run_unit) return RunUnitCommand(unit_ws, unit_stage, unit_name);
+    if (*makespan_cmd) {
+      for (const std::string& n : SplitCommaList(makespan_nodes)) makespan.nodes.push_back(std::stoi(n));
+      std::printf("%s", ProjectMakespan(makespan_ws, makespan).c_str());
+      return 0;
+    }
     for (auto& [s, c] : stage_cmds) {
       if (!*c) continue;
       if (s == "eval" && !eval_cloud.empty()) {

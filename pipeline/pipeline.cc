@@ -12,7 +12,9 @@
 #include "base/fault.h"
 #include "base/progress.h"
 #include "pipeline/cli_options.h"
+#include "pipeline/slurm_executor.h"
 #include "pipeline/stage_registry.h"
+#include "pipeline/units.h"
 #include "pipeline/workspace.h"
 
 namespace dage {
@@ -116,7 +118,9 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
   CheckAcrossStages(opt);
   const int from = run.from_stage.empty() ? int(stages.size()) : StageIndex(stages, run.from_stage);
   const int until = StageIndex(stages, run.until_stage);
+  if (run.executor != "local" && run.executor != "slurm") Fail("--executor", "unknown executor '" + run.executor + "'", "use local or slurm");
   Workspace ws(run.workspace);
+  bool slurm_probed = false;  // the nodes were shown to see the workspace
   std::vector<StageOutcome> outcomes;
   std::string upstream;         // digest of the outputs of the earlier stages that ran
   std::string prediction_dir;   // the latest prediction.json written by an earlier stage
@@ -162,7 +166,12 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
       try {
         RunIntoStageDir(ws, name, [&](const std::string& dir) {
           ctx.out_dir = dir;
-          stage.Run(ctx);
+          if (run.executor == "local") return stage.Run(ctx);
+          if (!slurm_probed) ProbeSlurmWorkspace(ws.Root(), run.slurm);
+          slurm_probed = true;
+          nlohmann::json options = nlohmann::json::object();
+          for (const auto& sec : AllOptionSections(opt)) options[sec.name] = sec.ToJson();
+          RunStageOnSlurm(stage, UnitPlan{name, key.key, ws.Root(), dir, prediction_dir, ctx.work_dir, options}, run.slurm);
         });
       } catch (const Error& e) {
         ws.MarkFailed(name, e.what());
@@ -170,12 +179,13 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
         throw;
       }
       SetFaultStage("");
+      const nlohmann::json units = CollectUnitRecords(ctx.work_dir);
       {
         std::error_code ec;
         fs::remove_all(work_root, ec);
       }
       out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      ws.MarkDone(name, key.key, key.options, key.inputs, ListStageFiles(ws.Root(), name), out.seconds);
+      ws.MarkDone(name, key.key, key.options, key.inputs, ListStageFiles(ws.Root(), name), out.seconds, units);
       out.status = "ran";
     }
     outcomes.push_back(out);

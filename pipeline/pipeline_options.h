@@ -1,6 +1,7 @@
 // The options of every stage, gathered: what a run is configured by (flags, config file,
 // manifest). Which stage owns which section is declared by the stages (stage_registry.h).
 #pragma once
+#include "pipeline/slurm_executor.h"
 #include <string>
 
 #include "stages/core/core_options.h"
@@ -30,6 +31,10 @@ struct RunOptions {
   std::string until_stage = "eval";   // stop after this stage
   bool reuse_earlier_stages = false;  // stage commands: earlier finished stages are taken as they are
   bool dry_run = false;               // only report what would run
+  // Where the stages' units run: "local" (this process) or "slurm" (job arrays, see
+  // slurm_executor.h). Both give the same outputs, so neither enters a stage's key.
+  std::string executor = "local";
+  SlurmOptions slurm;
 };
 
 }  // namespace dage

@@ -1,5 +1,7 @@
 #include "pipeline/workspace.h"
 
+#include "base/stage.h"
+
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
@@ -85,11 +87,12 @@ bool Workspace::IsUpToDate(const std::string& stage, const std::string& key) con
 }
 
 void Workspace::MarkDone(const std::string& stage, const std::string& key, const nlohmann::json& params, const nlohmann::json& inputs,
-                         const std::vector<std::string>& outputs, double seconds) {
+                         const std::vector<std::string>& outputs, double seconds, const nlohmann::json& units) {
   nlohmann::json outs = nlohmann::json::object();
   for (const auto& rel : outputs) outs[rel] = HashFile(root_ + "/" + rel);
   manifest_["stages"][stage] = {{"status", "done"}, {"key", key}, {"params", params}, {"inputs", inputs}, {"version", DAGE_VERSION},
                                 {"finished", Now()}, {"seconds", seconds}, {"outputs", outs}};
+  if (!units.is_null()) manifest_["stages"][stage]["units"] = units;
   Save();
 }
 
@@ -123,6 +126,7 @@ std::vector<std::string> ListStageFiles(const std::string& root, const std::stri
     if (!e.is_regular_file()) continue;
     const std::string name = e.path().filename().string();
     if (name.find(".tmp-") != std::string::npos) continue;
+    if (e.path().parent_path() == base && name == kStageTimingFile) continue;  // not an output
     out.push_back(fs::relative(e.path(), root).string());
   }
   std::sort(out.begin(), out.end());

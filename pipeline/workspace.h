@@ -25,8 +25,9 @@ class Workspace {
   bool IsUpToDate(const std::string& stage, const std::string& key) const;
   // Records a finished stage; outputs are paths relative to the root. Writes the manifest.
   // params: the stage's options; inputs: digests of the external inputs they name.
+  // units: the stage's unit records when its units ran as separate processes (units.h).
   void MarkDone(const std::string& stage, const std::string& key, const nlohmann::json& params, const nlohmann::json& inputs,
-                const std::vector<std::string>& outputs, double seconds = 0.0);
+                const std::vector<std::string>& outputs, double seconds = 0.0, const nlohmann::json& units = nullptr);
   // A disabled stage: it has no key and no outputs.
   void MarkSkipped(const std::string& stage, const std::string& why);
   void MarkFailed(const std::string& stage, const std::string& message);

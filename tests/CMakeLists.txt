@@ -59,6 +59,7 @@ if(DAGE_WITH_TORCH)
   dage_test(dage_net_test TIER real-data LIBS dage_net)
 endif()
 dage_test(reliability_test TIER integration)
+dage_test(slurm_test TIER slurm)
 # The ground-truth test core (a test double) for the chunked reconstruction, shared with bench/.
 add_library(dage_ground_truth_core STATIC ground_truth_core.cc)
 target_include_directories(dage_ground_truth_core PUBLIC ${CMAKE_SOURCE_DIR})

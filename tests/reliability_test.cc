@@ -275,7 +275,7 @@ TEST(Reliability, AKilledDensePassRedoesOnlyTheFramesItHadNotFinished) {
   const std::string ref_ws = t / "ref", ws = t / "ws";
   std::string out;
   ASSERT_EQ(test::RunDage(Join(Args(ref_ws)), &out), 0) << out;
-  EXPECT_EQ(ReadJsonFile(ref_ws + "/core/report.json")["dense_units_reused"].get<int>(), 0);
+  EXPECT_EQ(ReadJsonFile(ref_ws + "/core/timing.json")["dense_units_reused"].get<int>(), 0);
   const pid_t pid = Spawn(Args(ws), "core:mvs=5");
   int status = 0;
   waitpid(pid, &status, 0);
@@ -285,7 +285,7 @@ TEST(Reliability, AKilledDensePassRedoesOnlyTheFramesItHadNotFinished) {
     kept += e.path().filename().string().rfind("photometric_", 0) == 0 && e.path().extension() == ".bin";
   EXPECT_EQ(kept, 5) << "the killed run should leave exactly the five finished frames";
   ASSERT_EQ(test::RunDage(Join(Args(ws)), &out), 0) << "resume failed: " << out;
-  EXPECT_EQ(ReadJsonFile(ws + "/core/report.json")["dense_units_reused"].get<int>(), 5);
+  EXPECT_EQ(ReadJsonFile(ws + "/core/timing.json")["dense_units_reused"].get<int>(), 5);
   EXPECT_FALSE(fs::exists(ws + "/core.work")) << "the stage's scratch outlives the finished stage";
   EXPECT_EQ(OutputChecksums(ws), OutputChecksums(ref_ws)) << "resumed outputs differ from the uninterrupted run";
 }

@@ -2,12 +2,14 @@
 
 #include "base/error.h"
 #include "base/json_file.h"
+#include "base/stage.h"
 #include "datasets/intrinsics_spec.h"
 #include "datasets/loaders.h"
 #include "export/frames_io.h"
 #include "export/prediction_io.h"
 #include "stages/core/chunks/chunked_run.h"
 #include "stages/core/classical/classical_core.h"
+#include "stages/core/classical_units.h"
 #include "stages/core/dage_core.h"
 
 namespace dage {
@@ -28,7 +30,7 @@ class CoreStage : public Stage {
  public:
   explicit CoreStage(CoreOptions& o) : o_(o) {}
   std::string Name() const override { return "core"; }
-  int AlgorithmVersion() const override { return 4; }  // 2: adaptive SIFT, guided matching, retries; 3: principal-point prior; 4: model-guided matching
+  int AlgorithmVersion() const override { return 5; }  // 2: adaptive SIFT, guided matching, retries; 3: principal-point prior; 4: model-guided matching; 5: dense pass from the sparse model as written to disk
   std::vector<OptionSection> Options() override {
     return {MakeSection("Core", "core", o_),
             MakeSection("Features", "core", o_.classical.features),
@@ -57,17 +59,55 @@ class CoreStage : public Stage {
       co.size = chunk_size;
       ChunkedRunSetup setup{ctx.work_dir, ctx.out_dir, o_.type == "dage"};
       nlohmann::json graph = RunChunked(
-          frames, co, [this](const std::vector<Frame>& f, ChunkUnitKind kind, nlohmann::json* r) { return Solve(f, r, "", kind); }, setup);
+          frames, co, [this](const std::vector<Frame>& f, ChunkUnitKind kind, nlohmann::json* r) { return Solve(f, r, kind); }, setup);
       rep = {{"core", o_.type}, {"chunked", true}, {"registered", graph["registered"]}, {"unregistered", int(frames.size()) - graph["registered"].get<int>()},
              {"chunk_graph", graph}};
       WriteJsonFile(ctx.out_dir + "/report.json", rep);
       return;
     }
     for (auto& f : frames) f.image = LoadFrameImage(f);
-    // One pass keeps its dense per-frame maps in the stage's scratch as they finish.
-    const Prediction pred = Solve(frames, &rep, ctx.work_dir + "/mvs");
+    Prediction pred;
+    if (o_.type == "classical") {
+      // One pass, through the units of Phases(): each is read back when an earlier run (or a
+      // worker process) finished it, and computed here otherwise.
+      const ClassicalSetup cs = SetupClassical(frames);
+      ClassicalReport cr;
+      pred = ClassicalSparseUnit(frames, cs.options, cs.Known(), cs.Poses(), ctx.work_dir, &cr);
+      RunClassicalDense(frames, cs.options, pred, &cr, ClassicalMvsUnitDir(ctx.work_dir));
+      rep = ClassicalReportJson(cr, cs);
+      WriteJsonFile(ctx.out_dir + "/" + kStageTimingFile, ClassicalTimingJson(cr));
+    } else {
+      pred = Solve(frames, &rep);
+    }
     WritePrediction(ctx.out_dir, pred);
     WriteJsonFile(ctx.out_dir + "/report.json", rep);
+  }
+
+  // The one-pass classical core splits into the sparse model, then PatchMatch per frame
+  // (photometric, then geometric); a chunked run or the network is one unit.
+  std::vector<WorkPhase> Phases(const StageContext& ctx) override {
+    const int n = int(LoadFrames(ctx.StageDir("ingest"), /*with_images=*/false).size());
+    if (o_.type != "classical" || ChunkSizeFor(n) > 0) return {};
+    std::vector<WorkPhase> phases{{"sparse", 1}};
+    if (o_.classical.dense) {
+      phases.push_back({"photometric", n});
+      if (o_.classical.mvs.geom_iterations > 0) phases.push_back({"geometric", n});
+    }
+    return phases;
+  }
+
+  void RunUnit(const StageContext& ctx, const std::string& phase, int unit) override {
+    auto frames = LoadFrames(ctx.StageDir("ingest"), /*with_images=*/false);
+    for (auto& f : frames) f.image = LoadFrameImage(f);
+    const ClassicalSetup cs = SetupClassical(frames);
+    if (phase == "sparse") {
+      ClassicalSparseUnit(frames, cs.options, cs.Known(), cs.Poses(), ctx.work_dir, nullptr);
+      return;
+    }
+    if (phase != "photometric" && phase != "geometric") Stage::RunUnit(ctx, phase, unit);
+    Prediction pred = ReadClassicalSparseUnit(ctx.work_dir, nullptr);
+    const PatchMatchUnit only{phase == "geometric", unit};
+    RunClassicalDense(frames, cs.options, pred, nullptr, ClassicalMvsUnitDir(ctx.work_dir), &only);
   }
 
  private:
@@ -80,40 +120,59 @@ class CoreStage : public Stage {
     return n > fit ? std::max(2, fit) : 0;
   }
 
-  // kind: what the frames are when they are one unit of a chunked run.
-  Prediction Solve(const std::vector<Frame>& frames, nlohmann::json* report, const std::string& unit_dir = "",
-                   std::optional<ChunkUnitKind> kind = std::nullopt) const {
+  // What the classical core is given besides the frames: fixed intrinsics or poses, and its
+  // options for what the frames are (kind: a unit of a chunked run).
+  struct ClassicalSetup {
+    std::optional<KnownIntrinsics> known;
+    std::vector<Pose> poses;
+    ClassicalOptions options;
+    const KnownIntrinsics* Known() const { return known ? &*known : nullptr; }
+    const std::vector<Pose>* Poses() const { return poses.empty() ? nullptr : &poses; }
+  };
+  ClassicalSetup SetupClassical(const std::vector<Frame>& frames, std::optional<ChunkUnitKind> kind = std::nullopt) const {
+    ClassicalSetup cs;
+    if (!o_.intrinsics.empty()) cs.known = ParseKnownIntrinsics(o_.intrinsics);
+    if (!o_.poses.empty()) {
+      // One read of the model for its poses and, unless given, its intrinsics.
+      SelectOptions sel;
+      sel.with_depth = false;
+      const GroundTruth model = LoadGroundTruth(o_.poses, sel);
+      cs.poses = KnownPosesOf(frames, model, o_.poses);
+      if (!cs.known) cs.known = KnownIntrinsicsOf(model, o_.poses);
+    }
+    cs.options = o_.classical;
+    ClassicalOptions& co = cs.options;
+    if (kind == ChunkUnitKind::kChunk && co.matching.mode == "auto") {
+      // A chunk is a stretch of an ordered sequence: its neighbours in the sequence are the
+      // pairs that overlap, and loops are the chunked run's own business.
+      co.matching.mode = "sequential";
+      co.matching.loop_candidates = 0;
+    } else if (kind == ChunkUnitKind::kLoop) {
+      // A loop chunk only has to place its two ends together: no second, model-guided pass.
+      co.matching.model_guided = false;
+    }
+    return cs;
+  }
+  static nlohmann::json ClassicalReportJson(const ClassicalReport& cr, const ClassicalSetup& cs) {
+    return {{"core", "classical"}, {"registered", cr.registered}, {"unregistered", cr.unregistered}, {"focal_initial", cr.focal_initial},
+            {"focal_final", cr.focal_final}, {"lens_k1_k2_p1_p2", cr.lens}, {"reprojection_rmse_px", cr.reprojection_rmse_px}, {"points", cr.points},
+            {"mean_track_length", cr.mean_track_length}, {"features_per_image", cr.features_per_image}, {"intrinsics_given", cs.known.has_value()},
+            {"poses_given", !cs.poses.empty()}, {"model_guided_pairs", cr.model_guided_pairs}};
+  }
+  // How the run went rather than what it computed (see kStageTimingFile).
+  static nlohmann::json ClassicalTimingJson(const ClassicalReport& cr) {
+    return {{"seconds_sparse", cr.seconds_sparse}, {"seconds_dense", cr.seconds_dense}, {"dense_units_reused", cr.dense_units_reused}};
+  }
+
+  // One chunk (kind set) or the network's whole set.
+  Prediction Solve(const std::vector<Frame>& frames, nlohmann::json* report, std::optional<ChunkUnitKind> kind = std::nullopt) const {
     Prediction pred;
     nlohmann::json& rep = *report;
     if (o_.type == "classical") {
-      std::optional<KnownIntrinsics> known;
-      std::vector<Pose> poses;
-      if (!o_.intrinsics.empty()) known = ParseKnownIntrinsics(o_.intrinsics);
-      if (!o_.poses.empty()) {
-        // One read of the model for its poses and, unless given, its intrinsics.
-        SelectOptions sel;
-        sel.with_depth = false;
-        const GroundTruth model = LoadGroundTruth(o_.poses, sel);
-        poses = KnownPosesOf(frames, model, o_.poses);
-        if (!known) known = KnownIntrinsicsOf(model, o_.poses);
-      }
+      const ClassicalSetup cs = SetupClassical(frames, kind);
       ClassicalReport cr;
-      ClassicalOptions co = o_.classical;
-      if (kind == ChunkUnitKind::kChunk && co.matching.mode == "auto") {
-        // A chunk is a stretch of an ordered sequence: its neighbours in the sequence are the
-        // pairs that overlap, and loops are the chunked run's own business.
-        co.matching.mode = "sequential";
-        co.matching.loop_candidates = 0;
-      } else if (kind == ChunkUnitKind::kLoop) {
-        // A loop chunk only has to place its two ends together: no second, model-guided pass.
-        co.matching.model_guided = false;
-      }
-      pred = RunClassicalCore(frames, co, known ? &*known : nullptr, &cr, poses.empty() ? nullptr : &poses, unit_dir);
-      rep = {{"core", "classical"}, {"registered", cr.registered}, {"unregistered", cr.unregistered}, {"focal_initial", cr.focal_initial},
-             {"focal_final", cr.focal_final}, {"lens_k1_k2_p1_p2", cr.lens}, {"reprojection_rmse_px", cr.reprojection_rmse_px}, {"points", cr.points},
-             {"mean_track_length", cr.mean_track_length}, {"seconds_sparse", cr.seconds_sparse}, {"seconds_dense", cr.seconds_dense},
-             {"features_per_image", cr.features_per_image}, {"intrinsics_given", known.has_value()}, {"poses_given", !poses.empty()}, {"model_guided_pairs", cr.model_guided_pairs},
-             {"dense_units_reused", cr.dense_units_reused}};
+      pred = RunClassicalCore(frames, cs.options, cs.Known(), &cr, cs.Poses());
+      rep = ClassicalReportJson(cr, cs);
     } else {
       std::optional<Intrinsics> known;
       // (The network takes one focal for the whole set: a rig file is refused here.)

@@ -35,7 +35,7 @@ DistortionModel LensModelOption(const std::string& name) {
 // COLMAP's dense pipeline runs on undistorted images), the maps then moved back onto the frames'
 // own pixel grid, so the output contract (maps aligned with the input images) holds either way.
 int RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred, std::vector<cv::Mat> priors,
-                             const std::string& unit_dir) {
+                             const std::string& unit_dir, const PatchMatchUnit* only) {
   const int n = int(frames.size());
   std::vector<Intrinsics> lens(n);
   double largest = 0;
@@ -43,7 +43,7 @@ int RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatchO
     lens[i] = pred.frames[i].intrinsics;
     if (pred.frames[i].registered) largest = std::max(largest, MaxLensDisplacementPx(lens[i]));
   }
-  if (largest <= 0.1) return RunPatchMatch(frames, opt, pred, priors, unit_dir);
+  if (largest <= 0.1) return RunPatchMatch(frames, opt, pred, priors, unit_dir, only);
   std::vector<Frame> pinhole(frames.begin(), frames.end());
   for (int i = 0; i < n; ++i) {
     if (!pred.frames[i].registered) continue;
@@ -52,7 +52,8 @@ int RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatchO
     pred.frames[i].intrinsics = lens[i].Pinhole();
   }
   spdlog::info("mvs: stereo on undistorted images (the lens moves pixels by up to {:.1f} px)", largest);
-  const int reused = RunPatchMatch(pinhole, opt, pred, priors, unit_dir);
+  const int reused = RunPatchMatch(pinhole, opt, pred, priors, unit_dir, only);
+  if (only) return reused;
   for (int i = 0; i < n; ++i)
     if (pred.frames[i].registered) MapsThroughLens(pred.frames[i], lens[i]);
   return reused;
@@ -60,8 +61,8 @@ int RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatchO
 
 }  // namespace
 
-Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                            ClassicalReport* report, const std::vector<Pose>* known_poses, const std::string& unit_dir) {
+Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                              ClassicalReport* report, const std::vector<Pose>* known_poses) {
   const auto t0 = std::chrono::steady_clock::now();
   const int n = int(frames.size());
   if (n < 2) Fail("", "the classical core needs at least 2 frames, got " + std::to_string(n), "add more overlapping images");
@@ -252,12 +253,6 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     sp.rgb = {uint8_t(col[0]), uint8_t(col[1]), uint8_t(col[2])};
     pred.sparse.points.push_back(std::move(sp));
   }
-  int dense_units_reused = 0;
-  if (opt.dense) {
-    const std::vector<cv::Mat> priors = opt.mvs.depth_prior.empty() ? std::vector<cv::Mat>{} : LoadDepthPriors(opt.mvs.depth_prior, frames);
-    dense_units_reused = RunPatchMatchThroughLens(frames, opt.mvs, pred, priors, unit_dir);
-  }
-  const auto t2 = std::chrono::steady_clock::now();
   if (report) {
     report->registered = mrep.registered;
     report->unregistered.clear();
@@ -269,16 +264,34 @@ Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOpt
     report->points = mrep.points;
     report->mean_track_length = mrep.mean_track_length;
     report->seconds_sparse = std::chrono::duration<double>(t1 - t0).count();
-    report->seconds_dense = std::chrono::duration<double>(t2 - t1).count();
     for (int i = 0; i < n; ++i) report->features_per_image[frames[i].name] = int(feats[i].keypoints.size());
     report->model_guided_pairs = model_guided_pairs;
-    report->dense_units_reused = dense_units_reused;
   }
   if (!mrep.unregistered.empty()) {
     std::string missing;
     for (int i : mrep.unregistered) missing += (missing.empty() ? "" : ", ") + names[i];
     spdlog::warn("partial model: {} of {} frames registered; missing: {}", mrep.registered, n, missing);
   }
+  return pred;
+}
+
+int RunClassicalDense(const std::vector<Frame>& frames, const ClassicalOptions& opt, Prediction& pred, ClassicalReport* report,
+                      const std::string& unit_dir, const PatchMatchUnit* only) {
+  if (!opt.dense) return 0;
+  const auto t1 = std::chrono::steady_clock::now();
+  const std::vector<cv::Mat> priors = opt.mvs.depth_prior.empty() ? std::vector<cv::Mat>{} : LoadDepthPriors(opt.mvs.depth_prior, frames);
+  const int reused = RunPatchMatchThroughLens(frames, opt.mvs, pred, priors, unit_dir, only);
+  if (report && !only) {
+    report->seconds_dense = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    report->dense_units_reused = reused;
+  }
+  return reused;
+}
+
+Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                            ClassicalReport* report, const std::vector<Pose>* known_poses, const std::string& unit_dir) {
+  Prediction pred = RunClassicalSparse(frames, opt, known_intrinsics, report, known_poses);
+  RunClassicalDense(frames, opt, pred, report, unit_dir);
   return pred;
 }
 

@@ -9,6 +9,7 @@
 #include "datasets/intrinsics_spec.h"
 #include "scene/frame.h"
 #include "scene/prediction.h"
+#include "stages/core/classical/patch_match.h"
 #include "stages/core/classical/options.h"
 
 namespace dage {
@@ -32,6 +33,15 @@ struct ClassicalReport {
 // with them fixed instead of estimated (needs known_intrinsics).
 // unit_dir (may be empty): scratch where the dense pass keeps each frame's maps as they finish,
 // so a killed run resumes with the frames it had not done (see patch_match_units.h).
+// The two halves of RunClassicalCore, for a caller that keeps the sparse model between them
+// (the core stage's per-unit runs): features, matching and mapping; then the dense pass (nothing
+// when opt.dense is off), which fills pred's maps, or with `only` computes that one per-frame
+// unit into unit_dir and leaves pred's maps alone. Returns the per-frame units read back.
+Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                              ClassicalReport* report, const std::vector<Pose>* known_poses = nullptr);
+int RunClassicalDense(const std::vector<Frame>& frames, const ClassicalOptions& opt, Prediction& pred, ClassicalReport* report,
+                      const std::string& unit_dir, const PatchMatchUnit* only = nullptr);
+
 Prediction RunClassicalCore(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                             ClassicalReport* report, const std::vector<Pose>* known_poses = nullptr, const std::string& unit_dir = "");
 

@@ -304,8 +304,10 @@ DepthNormalMap UpsamplePlanes(const DepthNormalMap& coarse, const Intrinsics& kc
 }  // namespace
 
 int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred, const std::vector<cv::Mat>& depth_priors,
-                  const std::string& unit_dir) {
+                  const std::string& unit_dir, const PatchMatchUnit* only) {
   const int n = int(frames.size());
+  if (only && (only->frame < 0 || only->frame >= n)) Fail(unit_dir, "PatchMatch unit for frame " + std::to_string(only->frame) + " of " + std::to_string(n), "name a frame of this workspace");
+  if (only && unit_dir.empty()) Fail("PatchMatch", "a single unit needs a unit folder to write its map to", "pass the stage's work folder");
   // Level 0 is the working resolution (scale, max_side); level l halves level l-1. The coarsest
   // level is solved from random planes, every finer one starts from the level below.
   // Coarse levels stop before the long side falls below min_coarse_side_px: below that the NCC
@@ -537,12 +539,27 @@ int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt
   }
   // Frame by frame, coarse to fine: a level of one frame needs only that frame's coarser level,
   // so each frame's photometric map is one unit.
-  Progress prog("mvs", pred.NumRegistered() * (1 + (geometric ? 1 : 0)));
+  // A single geometric unit reads the photometric maps of its frame and its sources; a single
+  // photometric unit computes only its own.
+  std::vector<char> photo_wanted(n, only == nullptr), photo_read_only(n, 0);
+  if (only) {
+    if (!only->geometric) {
+      photo_wanted[only->frame] = 1;
+    } else {
+      photo_read_only[only->frame] = 1;
+      for (int s : setup[only->frame].srcs) photo_read_only[s] = 1;
+    }
+  }
+  Progress prog("mvs", only ? 1 : pred.NumRegistered() * (1 + (geometric ? 1 : 0)));
   const auto t0 = std::chrono::steady_clock::now();
   for (int r = 0; r < n; ++r) {
-    if (!pred.frames[r].registered) continue;
+    if (!pred.frames[r].registered || !(photo_wanted[r] || photo_read_only[r])) continue;
     Progress::ThrowIfInterrupted("PatchMatch stereo (frame " + pred.frames[r].name + ")");
     if (!setup[r].srcs.empty() && !store.Load("photometric", r, photo_fp[r], &photo[r])) {
+      if (photo_read_only[r])
+        Fail(unit_dir, "has no photometric map of frame " + std::to_string(r) + " (" + pred.frames[r].name + ") for the geometric unit of frame " +
+                           std::to_string(only->frame),
+             "run unit photometric:" + std::to_string(r) + " first");
       for (int l = levels - 1; l >= 0; --l) {
         const DepthNormalMap init = l == levels - 1 ? prior_planes(l, r) : UpsamplePlanes(photo[r], intr[l + 1][r], intr[l][r]);
         PatchMatcher m = make_matcher(l, r, nullptr);
@@ -553,13 +570,14 @@ int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt
       photo[r].sources = setup[r].srcs;
       store.Save("photometric", r, photo_fp[r], photo[r]);
     }
-    prog.Tick();
+    if (photo_wanted[r]) prog.Tick();
   }
+  if (only && !only->geometric) return store.Reused();
   spdlog::debug("mvs: photometric pass, {} levels: {:.1f} s", levels, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   if (geometric) {
     const auto t1 = std::chrono::steady_clock::now();
     for (int r = 0; r < n; ++r) {
-      if (!pred.frames[r].registered) continue;
+      if (!pred.frames[r].registered || (only && r != only->frame)) continue;
       Progress::ThrowIfInterrupted("PatchMatch stereo, geometric pass (frame " + pred.frames[r].name + ")");
       if (!photo[r].depth.empty()) {
         // The geometric map reads the photometric maps of the frame and its sources.
@@ -584,6 +602,7 @@ int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt
     maps = std::move(photo);
   }
   prog.Done();
+  if (only) return store.Reused();
 
   // Geometric consistency: a pixel stays when enough other frames' depths, projected back,
   // land within a pixel-and-depth tolerance of it.

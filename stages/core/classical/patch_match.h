@@ -41,7 +41,15 @@ void RemoveDepthSpeckles(cv::Mat& points, cv::Mat& confidence, int max_area, dou
 // unit_dir (may be empty): where each frame's photometric and geometric maps are kept as they
 // finish (see patch_match_units.h), so a killed run recomputes only the frames it had not done.
 // Returns how many of those per-frame units were read back instead of computed.
+// One per-frame unit of the dense pass, for a worker that computes only that map (into
+// unit_dir) and nothing else: a geometric unit reads the photometric maps of its frame and its
+// sources from unit_dir and fails naming the one that is missing.
+struct PatchMatchUnit {
+  bool geometric = false;
+  int frame = 0;
+};
+// only (may be null): compute that unit alone; pred's maps are then left untouched.
 int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred,
-                  const std::vector<cv::Mat>& depth_priors = {}, const std::string& unit_dir = "");
+                  const std::vector<cv::Mat>& depth_priors = {}, const std::string& unit_dir = "", const PatchMatchUnit* only = nullptr);
 
 }  // namespace dage

@@ -1,0 +1,28 @@
+// The one-pass classical core as units of work in the core stage's work folder, so each can run
+// in its own process (dage run-unit) and the stage's Run finds them done:
+//   <work>/sparse/   the sparse model (a prediction folder without maps) and its report.json,
+//                    written by the sparse unit and swapped into place when complete
+//   <work>/mvs/      PatchMatch's per-frame photometric and geometric maps (patch_match_units.h)
+// Run and the units read the sparse model back from disk alike, so a model computed in another
+// process gives the same dense maps as one computed in this one.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "datasets/intrinsics_spec.h"
+#include "scene/frame.h"
+#include "scene/prediction.h"
+#include "stages/core/classical/classical_core.h"
+
+namespace dage {
+
+// The sparse unit: reads the model from <work>/sparse when a finished one is there, else computes
+// it, writes it there and reads it back. report gets the sparse half of ClassicalReport.
+Prediction ClassicalSparseUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                               const std::vector<Pose>* known_poses, const std::string& work_dir, ClassicalReport* report);
+// The model a finished sparse unit left; fails naming the folder when it has not run.
+Prediction ReadClassicalSparseUnit(const std::string& work_dir, ClassicalReport* report);
+// Where the dense pass keeps its per-frame maps.
+inline std::string ClassicalMvsUnitDir(const std::string& work_dir) { return work_dir + "/mvs"; }
+
+}  // namespace dage

@@ -1,0 +1,140 @@
+// The Slurm executor on a real cluster: tests/slurm/one_node_cluster.sh starts a one-node one and
+// runs this program with SLURM_CONF set (test.sh's slurm tier). Without a cluster every test
+// skips, loudly.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <thread>
+
+#include "scene/json_utils.h"
+#include "tests/test_util.h"
+
+using namespace dage;
+namespace fs = std::filesystem;
+
+namespace {
+
+bool HaveCluster() {
+  static const bool have = std::getenv("SLURM_CONF") && std::system("sinfo -h -o %T 2>/dev/null | grep -q idle") == 0;
+  return have;
+}
+
+#define DAGE_REQUIRE_SLURM()                                                                                          \
+  do {                                                                                                                \
+    if (!HaveCluster()) {                                                                                             \
+      std::fprintf(stderr, "\n*** SKIPPED: no Slurm cluster answers (SLURM_CONF unset or no idle node); run it "      \
+                           "through tests/slurm/one_node_cluster.sh run ... (test.sh does, as root) ***\n\n");        \
+      GTEST_SKIP() << "no Slurm cluster";                                                                             \
+    }                                                                                                                 \
+  } while (0)
+
+std::string Images() { return test::CachedSceneDir(320, 240, 6) + "/images"; }
+std::string Args(const std::string& ws) { return "reconstruct " + Images() + " -o " + ws + " --mesh none"; }
+
+// Every output of every stage with its checksum.
+std::map<std::string, std::string> Checksums(const std::string& ws) {
+  std::map<std::string, std::string> out;
+  const auto m = ReadJsonFile(ws + "/manifest.json");
+  for (const auto& [stage, st] : m["stages"].items())
+    for (const auto& [file, digest] : st["outputs"].items()) out[file] = digest.get<std::string>();
+  return out;
+}
+
+// The local run every Slurm run is compared with (computed once per program).
+const std::map<std::string, std::string>& LocalChecksums() {
+  static const std::map<std::string, std::string> sums = [] {
+    static test::TempDir t("slurm-local");
+    std::string out;
+    EXPECT_EQ(test::RunDage(Args(t / "ws"), &out), 0) << out;
+    return Checksums(t / "ws");
+  }();
+  return sums;
+}
+
+void ExpectSameOutputs(const std::map<std::string, std::string>& a, const std::map<std::string, std::string>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  int same = 0;
+  for (const auto& [file, digest] : a) {
+    ASSERT_TRUE(b.count(file)) << file;
+    EXPECT_EQ(digest, b.at(file)) << file;
+    same += digest == b.at(file);
+  }
+  std::printf("%d of %zu outputs identical to the local run\n", same, a.size());
+}
+
+// The most units of one phase that ran at the same time, from their records' start and end.
+int MostAtOnce(const nlohmann::json& units) {
+  std::vector<std::pair<double, int>> events;
+  for (const auto& u : units) events.push_back({u["start"].get<double>(), 1}), events.push_back({u["end"].get<double>(), -1});
+  std::sort(events.begin(), events.end());
+  int now = 0, most = 0;
+  for (const auto& [t, d] : events) most = std::max(most, now += d);
+  return most;
+}
+
+}  // namespace
+
+TEST(Slurm, ARunThroughJobArraysMatchesTheLocalRunChecksumForChecksum) {
+  DAGE_REQUIRE_SLURM();
+  const auto& local = LocalChecksums();
+  test::TempDir t("slurm-run");
+  std::string out;
+  ASSERT_EQ(test::RunDage(Args(t / "ws") + " --executor slurm -v", &out), 0) << out;
+  ExpectSameOutputs(local, Checksums(t / "ws"));
+  // The core's units: one sparse model, a photometric and a geometric map per frame, and on a
+  // node with several CPUs, per-frame units side by side.
+  const auto units = ReadJsonFile(t / "ws/manifest.json")["stages"]["core"]["units"];
+  EXPECT_EQ(units["sparse"].size(), 1u);
+  EXPECT_EQ(units["photometric"].size(), 6u);
+  EXPECT_EQ(units["geometric"].size(), 6u);
+  const int cpus = int(std::thread::hardware_concurrency());
+  const int at_once = MostAtOnce(units["photometric"]);
+  std::printf("photometric units at once: %d (CPUs %d)\n", at_once, cpus);
+  if (cpus >= 2) EXPECT_GE(at_once, 2);
+}
+
+TEST(Slurm, ACancelledTaskIsResubmittedAndTheResultStaysTheSame) {
+  DAGE_REQUIRE_SLURM();
+  const auto& local = LocalChecksums();
+  test::TempDir t("slurm-cancel");
+  std::string out;
+  int rc = -1;
+  std::thread driver([&] { rc = test::RunDage(Args(t / "ws") + " --executor slurm -v", &out); });
+  // Cancel the first photometric task seen running.
+  bool cancelled = false;
+  for (int i = 0; i < 600 && !cancelled; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    FILE* p = popen("squeue -h -t RUNNING -n dage-core-photometric -o %i 2>/dev/null | head -1", "r");
+    char buf[64] = {0};
+    const bool got = p && fgets(buf, sizeof buf, p);
+    if (p) pclose(p);
+    std::string task = got ? std::string(buf) : "";
+    task.erase(std::remove(task.begin(), task.end(), '\n'), task.end());
+    if (task.empty()) continue;
+    cancelled = std::system(("scancel " + task).c_str()) == 0;
+    std::printf("cancelled task %s\n", task.c_str());
+  }
+  driver.join();
+  ASSERT_TRUE(cancelled) << "no photometric task was seen running\n" << out;
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_NE(out.find("resubmitting"), std::string::npos) << out;
+  ExpectSameOutputs(local, Checksums(t / "ws"));
+}
+
+TEST(Slurm, AUnitThatAlwaysFailsStopsTheRunNamingItAndItsLog) {
+  DAGE_REQUIRE_SLURM();
+  test::TempDir t("slurm-fail");
+  std::string out;
+  // Every run of geometric unit 2 kills itself (the tasks inherit the driver's environment).
+  ASSERT_EQ(setenv("DAGE_FAULT", "core:geometric=2", 1), 0);
+  const int rc = test::RunDage(Args(t / "ws") + " --executor slurm --slurm-max-attempts 2", &out);
+  unsetenv("DAGE_FAULT");
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("core unit geometric:2: failed 2 times on Slurm; its log: "), std::string::npos) << out;
+  EXPECT_NE(out.find("/logs/geometric-2.log"), std::string::npos) << out;
+  // The units that finished are kept for the next run.
+  EXPECT_EQ(ReadJsonFile(t / "ws/manifest.json")["stages"]["core"]["status"], "failed");
+}
