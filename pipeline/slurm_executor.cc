@@ -40,8 +40,13 @@ int Shell(const std::string& cmd, std::string* out = nullptr) {
 
 std::string SelfExecutable() {
   std::error_code ec;
-  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
-  return ec ? std::string("dage") : p.string();
+  std::string p = fs::read_symlink("/proc/self/exe", ec).string();
+  if (ec) return "dage";
+  // The binary was replaced on disk since this process started (rebuilt, upgraded): the tasks
+  // run the one now at that path.
+  const std::string deleted = " (deleted)";
+  if (p.size() > deleted.size() && p.compare(p.size() - deleted.size(), deleted.size(), deleted) == 0) p.resize(p.size() - deleted.size());
+  return p;
 }
 
 // The sbatch arguments every job gets: partition and the user's own.

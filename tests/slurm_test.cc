@@ -82,12 +82,16 @@ TEST(Slurm, ARunThroughJobArraysMatchesTheLocalRunChecksumForChecksum) {
   const auto& local = LocalChecksums();
   test::TempDir t("slurm-run");
   std::string out;
-  ASSERT_EQ(test::RunDage(Args(t / "ws") + " --executor slurm -v", &out), 0) << out;
+  // Matching in three blocks of pairs here (one for the local run's in-process matching): the
+  // outputs must not depend on how the pairs were dealt out.
+  ASSERT_EQ(test::RunDage(Args(t / "ws") + " --executor slurm --Core.images_per_matching_unit 2 -v", &out), 0) << out;
   ExpectSameOutputs(local, Checksums(t / "ws"));
-  // The core's units: one sparse model, a photometric and a geometric map per frame, and on a
-  // node with several CPUs, per-frame units side by side.
+  // The core's units: features per frame, three matching blocks, one mapping, a photometric and
+  // a geometric map per frame, and on a node with several CPUs, per-frame units side by side.
   const auto units = ReadJsonFile(t / "ws/manifest.json")["stages"]["core"]["units"];
-  EXPECT_EQ(units["sparse"].size(), 1u);
+  EXPECT_EQ(units["features"].size(), 6u);
+  EXPECT_EQ(units["matching"].size(), 3u);
+  EXPECT_EQ(units["mapping"].size(), 1u);
   EXPECT_EQ(units["photometric"].size(), 6u);
   EXPECT_EQ(units["geometric"].size(), 6u);
   const int cpus = int(std::thread::hardware_concurrency());

@@ -1,12 +1,17 @@
 #include "stages/core/classical_units.h"
 
+#include <algorithm>
+#include <cstring>
 #include <filesystem>
+#include <optional>
 
 #include "base/atomic_file.h"
 #include "base/error.h"
 #include "base/json_file.h"
 #include "base/path_exists.h"
 #include "export/prediction_io.h"
+#include "stages/core/classical/features.h"
+#include "stages/core/classical/matching.h"
 #include "scene/json_utils.h"
 
 namespace dage {
@@ -14,6 +19,129 @@ namespace fs = std::filesystem;
 namespace {
 
 std::string SparseDir(const std::string& work_dir) { return work_dir + "/sparse"; }
+std::string FeaturesPath(const std::string& work_dir, int i) { return work_dir + "/features/" + std::to_string(i) + ".bin"; }
+std::string MatchesPath(const std::string& work_dir, int b) { return work_dir + "/matches/" + std::to_string(b) + ".bin"; }
+
+// Raw little-endian values, exactly as computed (the mapping must see what an in-process run sees).
+class Bytes {
+ public:
+  template <typename T>
+  void Put(const T& v) { out_.append(reinterpret_cast<const char*>(&v), sizeof v); }
+  template <typename T>
+  void PutVector(const std::vector<T>& v) { Put(uint64_t(v.size())), out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T)); }
+  const std::string& str() const { return out_; }
+
+ private:
+  std::string out_;
+};
+
+class Reader {
+ public:
+  Reader(std::string data, std::string path) : data_(std::move(data)), path_(std::move(path)) {}
+  template <typename T>
+  T Get() {
+    T v;
+    Need(sizeof v);
+    std::memcpy(&v, data_.data() + pos_, sizeof v);
+    pos_ += sizeof v;
+    return v;
+  }
+  template <typename T>
+  std::vector<T> GetVector() {
+    const uint64_t n = Get<uint64_t>();
+    if (n > (data_.size() - pos_) / sizeof(T)) Corrupt();
+    std::vector<T> v(n);
+    std::memcpy(v.data(), data_.data() + pos_, n * sizeof(T));
+    pos_ += n * sizeof(T);
+    return v;
+  }
+  void End() const {
+    if (pos_ != data_.size()) Corrupt();
+  }
+
+ private:
+  void Need(size_t n) const {
+    if (data_.size() - pos_ < n) Corrupt();
+  }
+  [[noreturn]] void Corrupt() const { Fail(path_, "is truncated or corrupt", "delete it and re-run its unit"); }
+  std::string data_, path_;
+  size_t pos_ = 0;
+};
+
+void WriteFeatures(const std::string& path, const ImageFeatures& f) {
+  Bytes b;
+  b.PutVector(f.keypoints);
+  b.PutVector(f.scales);
+  b.Put(int32_t(f.descriptors.rows)), b.Put(int32_t(f.descriptors.cols));
+  const cv::Mat d = f.descriptors.isContinuous() ? f.descriptors : f.descriptors.clone();
+  std::vector<float> desc(d.ptr<float>(), d.ptr<float>() + size_t(d.rows) * d.cols);
+  b.PutVector(desc);
+  b.PutVector(f.colors);
+  b.Put(f.contrast_threshold);
+  fs::create_directories(fs::path(path).parent_path());
+  WriteFileAtomically(path, b.str());
+}
+
+ImageFeatures ReadFeatures(const std::string& path) {
+  Reader r(ReadFile(path), path);
+  ImageFeatures f;
+  f.keypoints = r.GetVector<Eigen::Vector2d>();
+  f.scales = r.GetVector<float>();
+  const int rows = r.Get<int32_t>(), cols = r.Get<int32_t>();
+  const std::vector<float> desc = r.GetVector<float>();
+  if (rows < 0 || cols < 0 || desc.size() != size_t(rows) * cols) Fail(path, "is corrupt (descriptor size)", "delete it and re-run its unit");
+  f.descriptors = cv::Mat(rows, cols, CV_32F);
+  if (!desc.empty()) std::memcpy(f.descriptors.ptr<float>(), desc.data(), desc.size() * sizeof(float));
+  f.colors = r.GetVector<cv::Vec3b>();
+  f.contrast_threshold = r.Get<double>();
+  r.End();
+  return f;
+}
+
+// The verified pairs of one block, each with its index in the plan's pair list.
+void WriteMatches(const std::string& path, const std::vector<std::pair<int, VerifiedPair>>& pairs) {
+  Bytes b;
+  b.Put(uint64_t(pairs.size()));
+  for (const auto& [p, v] : pairs) {
+    b.Put(int32_t(p)), b.Put(int32_t(v.i)), b.Put(int32_t(v.j)), b.Put(int32_t(v.homography_inliers));
+    b.Put(v.F);
+    b.PutVector(v.matches);
+  }
+  fs::create_directories(fs::path(path).parent_path());
+  WriteFileAtomically(path, b.str());
+}
+
+std::vector<std::pair<int, VerifiedPair>> ReadMatches(const std::string& path) {
+  Reader r(ReadFile(path), path);
+  const uint64_t n = r.Get<uint64_t>();
+  std::vector<std::pair<int, VerifiedPair>> out;
+  for (uint64_t k = 0; k < n; ++k) {
+    VerifiedPair v;
+    const int p = r.Get<int32_t>();
+    v.i = r.Get<int32_t>(), v.j = r.Get<int32_t>(), v.homography_inliers = r.Get<int32_t>();
+    v.F = r.Get<Eigen::Matrix3d>();
+    v.matches = r.GetVector<std::pair<int, int>>();
+    out.emplace_back(p, std::move(v));
+  }
+  r.End();
+  return out;
+}
+
+// Every frame's features: read from the features units' files, computed here where one is missing.
+std::vector<ImageFeatures> FeaturesOf(const std::vector<Frame>& frames, const ClassicalOptions& opt, const std::string& work_dir, int* read) {
+  std::vector<ImageFeatures> feats(frames.size());
+  *read = 0;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const std::string path = FeaturesPath(work_dir, int(i));
+    if (PathExists(path)) {
+      feats[i] = ReadFeatures(path);
+      ++*read;
+    } else {
+      feats[i] = ExtractFeatures(frames[i].image, opt.features);
+    }
+  }
+  return feats;
+}
 
 nlohmann::json SparseReportJson(const ClassicalReport& r) {
   return {{"registered", r.registered},         {"unregistered", r.unregistered},
@@ -47,19 +175,63 @@ void SparseReportFromJson(const nlohmann::json& j, const std::string& path, Clas
 Prediction ReadClassicalSparseUnit(const std::string& work_dir, ClassicalReport* report) {
   const std::string dir = SparseDir(work_dir);
   if (!PathExists(dir + "/report.json"))
-    Fail(dir, "has no finished sparse model", "run the core stage's sparse unit first (dage run-unit WS core sparse:0)");
+    Fail(dir, "has no finished sparse model", "run the core stage's mapping unit first (dage run-unit WS core mapping:0)");
   ClassicalReport r;
   SparseReportFromJson(ReadJsonFile(dir + "/report.json"), dir + "/report.json", &r);
   if (report) *report = r;
   return ReadPrediction(dir);
 }
 
+void ClassicalFeaturesUnit(const Frame& frame, const ClassicalOptions& opt, const std::string& work_dir, int i) {
+  WriteFeatures(FeaturesPath(work_dir, i), ExtractFeatures(frame.image, opt.features));
+}
+
+void ClassicalMatchingUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                           const std::string& work_dir, int b, int units) {
+  std::vector<ImageFeatures> feats(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const std::string path = FeaturesPath(work_dir, int(i));
+    if (!PathExists(path)) Fail(path, "is missing for matching unit " + std::to_string(b), "run features unit " + std::to_string(i) + " first");
+    feats[i] = ReadFeatures(path);
+  }
+  const ClassicalMatchingPlan plan = PlanClassicalMatching(frames, opt, known_intrinsics, feats);
+  std::vector<int> index;
+  std::vector<std::pair<int, int>> block;
+  for (size_t p = b; p < plan.pairs.size(); p += size_t(units)) index.push_back(int(p)), block.push_back(plan.pairs[p]);
+  const std::vector<VerifiedPair> verified = plan.Match(plan.MatchingFeatures(feats), block, opt.matching);
+  // Match keeps the pairs that verify, in order: find each one's place in the block.
+  std::vector<std::pair<int, VerifiedPair>> out;
+  size_t k = 0;
+  for (const auto& v : verified) {
+    while (k < block.size() && (block[k].first != v.i || block[k].second != v.j)) ++k;
+    if (k == block.size()) Fail("matching unit " + std::to_string(b), "returned a pair it was not given", "report this as a bug");
+    out.emplace_back(index[k], v);
+    ++k;
+  }
+  WriteMatches(MatchesPath(work_dir, b), out);
+}
+
 Prediction ClassicalSparseUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                               const std::vector<Pose>* known_poses, const std::string& work_dir, ClassicalReport* report) {
+                               const std::vector<Pose>* known_poses, const std::string& work_dir, int matching_units, ClassicalReport* report) {
   const std::string dir = SparseDir(work_dir);
   if (PathExists(dir + "/report.json")) return ReadClassicalSparseUnit(work_dir, report);
+  // From the features and matching units when every one of them is there (a run of units in
+  // other processes); an in-process run computes both here.
+  bool all_matches = matching_units > 0;
+  for (int b = 0; b < matching_units; ++b) all_matches &= PathExists(MatchesPath(work_dir, b));
+  std::optional<ClassicalSparseInputs> inputs;
+  if (all_matches) {
+    inputs.emplace();
+    int read = 0;
+    inputs->features = FeaturesOf(frames, opt, work_dir, &read);
+    std::vector<std::pair<int, VerifiedPair>> all;
+    for (int b = 0; b < matching_units; ++b)
+      for (auto& pv : ReadMatches(MatchesPath(work_dir, b))) all.push_back(std::move(pv));
+    std::sort(all.begin(), all.end(), [](const auto& a, const auto& c) { return a.first < c.first; });
+    for (auto& [p, v] : all) inputs->verified.push_back(std::move(v));
+  }
   ClassicalReport r;
-  const Prediction pred = RunClassicalSparse(frames, opt, known_intrinsics, &r, known_poses);
+  const Prediction pred = RunClassicalSparse(frames, opt, known_intrinsics, &r, known_poses, inputs ? &*inputs : nullptr);
   // Into a partial folder first: a sparse folder is complete or absent (report.json last).
   const std::string partial = dir + ".partial";
   std::error_code ec;

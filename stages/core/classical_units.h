@@ -1,7 +1,10 @@
 // The one-pass classical core as units of work in the core stage's work folder, so each can run
 // in its own process (dage run-unit) and the stage's Run finds them done:
+//   <work>/features/<i>.bin   frame i's SIFT features (features unit i)
+//   <work>/matches/<b>.bin    the verified pairs of matching unit b: the candidate pairs p with
+//                             p % units == b (the pairs dealt out in turn)
 //   <work>/sparse/   the sparse model (a prediction folder without maps) and its report.json,
-//                    written by the sparse unit and swapped into place when complete
+//                    written by the mapping unit and swapped into place when complete
 //   <work>/mvs/      PatchMatch's per-frame photometric and geometric maps (patch_match_units.h)
 // Run and the units read the sparse model back from disk alike, so a model computed in another
 // process gives the same dense maps as one computed in this one.
@@ -16,10 +19,18 @@
 
 namespace dage {
 
-// The sparse unit: reads the model from <work>/sparse when a finished one is there, else computes
-// it, writes it there and reads it back. report gets the sparse half of ClassicalReport.
+// Features unit i: frame i's features, written to <work>/features.
+void ClassicalFeaturesUnit(const Frame& frame, const ClassicalOptions& opt, const std::string& work_dir, int i);
+// Matching unit b of `units`: needs every frame's features unit.
+void ClassicalMatchingUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                           const std::string& work_dir, int b, int units);
+
+// The mapping unit: reads the model from <work>/sparse when a finished one is there, else
+// computes it (from the features and matching units' files where all of them are there, else
+// features and matching here too), writes it there and reads it back. report gets the sparse
+// half of ClassicalReport.
 Prediction ClassicalSparseUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                               const std::vector<Pose>* known_poses, const std::string& work_dir, ClassicalReport* report);
+                               const std::vector<Pose>* known_poses, const std::string& work_dir, int matching_units, ClassicalReport* report);
 // The model a finished sparse unit left; fails naming the folder when it has not run.
 Prediction ReadClassicalSparseUnit(const std::string& work_dir, ClassicalReport* report);
 // Where the dense pass keeps its per-frame maps.

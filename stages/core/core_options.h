@@ -13,6 +13,9 @@ struct CoreOptions {
   std::string type = "classical";
   std::string intrinsics;
   std::string poses;
+  // The classical core's matching as units of work (dage run-unit, --executor slurm): one unit
+  // per this many images, the candidate pairs dealt out to them in turn.
+  int images_per_matching_unit = 8;
   ClassicalOptions classical;
   DageCoreOptions dage;
   ChunkOptions chunks;
@@ -21,6 +24,7 @@ struct CoreOptions {
     DAGE_OPTION(intrinsics, "path", "Known intrinsics kept fixed: fx,fy,cx,cy in pixels at the original resolution, or a file holding them");
     DAGE_OPTION(poses, "path", "Known camera poses: a COLMAP model or any dataset folder --gt reads; features are triangulated with them fixed "
                                "(COLMAP's point_triangulator) and the intrinsics come from it unless --intrinsics is given");
+    DAGE_OPTION(images_per_matching_unit, "count", "Classical core: one matching unit of work per this many images (units run apart with --executor slurm)");
   }
 };
 

@@ -1,5 +1,7 @@
 #include "stages/core/core_stage.h"
 
+#include <algorithm>
+
 #include "base/error.h"
 #include "base/json_file.h"
 #include "base/stage.h"
@@ -48,6 +50,7 @@ class CoreStage : public Stage {
     if (!o_.poses.empty() && o_.type != "classical") Fail("--poses", "is supported by the classical core only", "use --core classical");
     if (!o_.poses.empty() && o_.chunks.size > 0) Fail("--chunk", "cannot be combined with --poses (known poses need no chunks)", "leave --chunk out");
     if (o_.chunks.size < 0) Fail("--chunk", "must be 0 (automatic) or a frame count", "pass --chunk N");
+    if (o_.images_per_matching_unit < 1) Fail("--Core.images_per_matching_unit", "must be at least 1", "pass a positive image count");
   }
   void Run(const StageContext& ctx) override {
     // A chunked run loads each chunk's images when it solves it, not the whole sequence.
@@ -72,7 +75,7 @@ class CoreStage : public Stage {
       // worker process) finished it, and computed here otherwise.
       const ClassicalSetup cs = SetupClassical(frames);
       ClassicalReport cr;
-      pred = ClassicalSparseUnit(frames, cs.options, cs.Known(), cs.Poses(), ctx.work_dir, &cr);
+      pred = ClassicalSparseUnit(frames, cs.options, cs.Known(), cs.Poses(), ctx.work_dir, MatchingUnits(int(frames.size())), &cr);
       RunClassicalDense(frames, cs.options, pred, &cr, ClassicalMvsUnitDir(ctx.work_dir));
       rep = ClassicalReportJson(cr, cs);
       WriteJsonFile(ctx.out_dir + "/" + kStageTimingFile, ClassicalTimingJson(cr));
@@ -83,12 +86,13 @@ class CoreStage : public Stage {
     WriteJsonFile(ctx.out_dir + "/report.json", rep);
   }
 
-  // The one-pass classical core splits into the sparse model, then PatchMatch per frame
-  // (photometric, then geometric); a chunked run or the network is one unit.
+  // The one-pass classical core splits into features per frame, matching per block of pairs,
+  // the mapping, then PatchMatch per frame (photometric, then geometric); a chunked run or the
+  // network is one unit.
   std::vector<WorkPhase> Phases(const StageContext& ctx) override {
     const int n = int(LoadFrames(ctx.StageDir("ingest"), /*with_images=*/false).size());
     if (o_.type != "classical" || ChunkSizeFor(n) > 0) return {};
-    std::vector<WorkPhase> phases{{"sparse", 1}};
+    std::vector<WorkPhase> phases{{"features", n}, {"matching", MatchingUnits(n)}, {"mapping", 1}};
     if (o_.classical.dense) {
       phases.push_back({"photometric", n});
       if (o_.classical.mvs.geom_iterations > 0) phases.push_back({"geometric", n});
@@ -98,10 +102,21 @@ class CoreStage : public Stage {
 
   void RunUnit(const StageContext& ctx, const std::string& phase, int unit) override {
     auto frames = LoadFrames(ctx.StageDir("ingest"), /*with_images=*/false);
-    for (auto& f : frames) f.image = LoadFrameImage(f);
     const ClassicalSetup cs = SetupClassical(frames);
-    if (phase == "sparse") {
-      ClassicalSparseUnit(frames, cs.options, cs.Known(), cs.Poses(), ctx.work_dir, nullptr);
+    if (phase == "features") {
+      // One image's pixels only.
+      frames.at(unit).image = LoadFrameImage(frames.at(unit));
+      ClassicalFeaturesUnit(frames[unit], cs.options, ctx.work_dir, unit);
+      return;
+    }
+    if (phase == "matching") {
+      // Features and the frames' sizes and cameras; no pixels.
+      ClassicalMatchingUnit(frames, cs.options, cs.Known(), ctx.work_dir, unit, MatchingUnits(int(frames.size())));
+      return;
+    }
+    for (auto& f : frames) f.image = LoadFrameImage(f);
+    if (phase == "mapping") {
+      ClassicalSparseUnit(frames, cs.options, cs.Known(), cs.Poses(), ctx.work_dir, MatchingUnits(int(frames.size())), nullptr);
       return;
     }
     if (phase != "photometric" && phase != "geometric") Stage::RunUnit(ctx, phase, unit);
@@ -111,6 +126,8 @@ class CoreStage : public Stage {
   }
 
  private:
+  int MatchingUnits(int frames) const { return std::max(1, (frames + o_.images_per_matching_unit - 1) / o_.images_per_matching_unit); }
+
   // Frames per chunk, or 0 for one pass: as given, else automatic (the DAGE core when one pass
   // would exceed the memory budget).
   int ChunkSizeFor(int n) const {

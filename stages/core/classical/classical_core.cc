@@ -61,28 +61,9 @@ int RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatchO
 
 }  // namespace
 
-Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                              ClassicalReport* report, const std::vector<Pose>* known_poses) {
-  const auto t0 = std::chrono::steady_clock::now();
+ClassicalMatchingPlan PlanClassicalMatching(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                                            const std::vector<ImageFeatures>& feats) {
   const int n = int(frames.size());
-  if (n < 2) Fail("", "the classical core needs at least 2 frames, got " + std::to_string(n), "add more overlapping images");
-  std::vector<ImageFeatures> feats(n);
-  {
-    Progress prog("features", n);
-#pragma omp parallel for schedule(dynamic, 1)
-    for (int i = 0; i < n; ++i) {
-      feats[i] = ExtractFeatures(frames[i].image, opt.features);
-      prog.Tick();
-    }
-  }
-  int textured = 0;
-  for (int i = 0; i < n; ++i) {
-    textured += feats[i].keypoints.size() >= 100;
-    spdlog::debug("features: {} keypoints in {} (contrast threshold {:.4g})", feats[i].keypoints.size(), frames[i].name, feats[i].contrast_threshold);
-  }
-  if (textured < 2) Fail("", "fewer than 2 frames have enough texture for features (" + std::to_string(textured) + " of " + std::to_string(n) + ")",
-                         "give textured, focused photos");
-
   // Cameras: one per ingest camera id (image size and EXIF camera by default); focal from the given intrinsics, EXIF, or a
   // default that is then self-calibrated from the fundamental matrices.
   std::vector<SfmCamera> cams;
@@ -143,14 +124,64 @@ Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalO
   }
   std::vector<Eigen::Matrix3d> K(n);
   for (int i = 0; i < n; ++i) K[i] = cams[cam_of[i]].K();
-  const auto t_feat = std::chrono::steady_clock::now();
   // A video's frames are ordered in time (sequential matching); photos are not (retrieval).
   bool video = true;
   for (const auto& f : frames) video &= f.from_video;
   const auto pairs_to_match = SelectPairs(feats, opt.matching, video);
   bool lens_known = false;
   for (const auto& c : cams) lens_known |= c.HasLens();
-  auto verified = MatchAndVerify(lens_known ? PinholeFeatures(feats, cams, cam_of) : feats, pairs_to_match, K, focal_known, opt.matching);
+  ClassicalMatchingPlan plan;
+  plan.cams = std::move(cams);
+  plan.cam_of = std::move(cam_of);
+  plan.focal_known = focal_known;
+  plan.per_frame_camera = per_frame_camera;
+  plan.K = std::move(K);
+  plan.pairs = pairs_to_match;
+  plan.lens_known = lens_known;
+  return plan;
+}
+
+std::vector<ImageFeatures> ClassicalMatchingPlan::MatchingFeatures(const std::vector<ImageFeatures>& feats) const {
+  return lens_known ? PinholeFeatures(feats, cams, cam_of) : feats;
+}
+
+std::vector<VerifiedPair> ClassicalMatchingPlan::Match(const std::vector<ImageFeatures>& matching_features, const std::vector<std::pair<int, int>>& some_pairs,
+                                                       const MatchingOptions& opt) const {
+  return MatchAndVerify(matching_features, some_pairs, K, focal_known, opt);
+}
+
+Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                              ClassicalReport* report, const std::vector<Pose>* known_poses, const ClassicalSparseInputs* inputs) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int n = int(frames.size());
+  if (n < 2) Fail("", "the classical core needs at least 2 frames, got " + std::to_string(n), "add more overlapping images");
+  std::vector<ImageFeatures> feats(n);
+  if (inputs) {
+    if (int(inputs->features.size()) != n) Fail("classical core", "was given features of " + std::to_string(inputs->features.size()) + " frames for " + std::to_string(n), "re-run the features units");
+    feats = inputs->features;
+  } else {
+    Progress prog("features", n);
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int i = 0; i < n; ++i) {
+      feats[i] = ExtractFeatures(frames[i].image, opt.features);
+      prog.Tick();
+    }
+  }
+  int textured = 0;
+  for (int i = 0; i < n; ++i) {
+    textured += feats[i].keypoints.size() >= 100;
+    spdlog::debug("features: {} keypoints in {} (contrast threshold {:.4g})", feats[i].keypoints.size(), frames[i].name, feats[i].contrast_threshold);
+  }
+  if (textured < 2) Fail("", "fewer than 2 frames have enough texture for features (" + std::to_string(textured) + " of " + std::to_string(n) + ")",
+                         "give textured, focused photos");
+
+  ClassicalMatchingPlan plan = PlanClassicalMatching(frames, opt, known_intrinsics, feats);
+  std::vector<SfmCamera>& cams = plan.cams;
+  const std::vector<int>& cam_of = plan.cam_of;
+  const bool focal_known = plan.focal_known, per_frame_camera = plan.per_frame_camera;
+  const auto& pairs_to_match = plan.pairs;
+  const auto t_feat = std::chrono::steady_clock::now();
+  std::vector<VerifiedPair> verified = inputs ? inputs->verified : plan.Match(plan.MatchingFeatures(feats), pairs_to_match, opt.matching);
   spdlog::info("classical: {} of {} pairs verified", verified.size(), pairs_to_match.size());
   const double f_initial = cams[0].f;
   if (opt.self_calibrate && !focal_known && !per_frame_camera && !verified.empty()) {

@@ -10,7 +10,10 @@
 #include "scene/frame.h"
 #include "scene/prediction.h"
 #include "stages/core/classical/patch_match.h"
+#include "stages/core/classical/features.h"
+#include "stages/core/classical/matching.h"
 #include "stages/core/classical/options.h"
+#include "stages/core/classical/reconstruction.h"
 
 namespace dage {
 
@@ -37,8 +40,33 @@ struct ClassicalReport {
 // (the core stage's per-unit runs): features, matching and mapping; then the dense pass (nothing
 // when opt.dense is off), which fills pred's maps, or with `only` computes that one per-frame
 // unit into unit_dir and leaves pred's maps alone. Returns the per-frame units read back.
+// The cameras the frames start with (one per ingest camera, focal from the given intrinsics,
+// EXIF or a default) and the pairs to match: what every matching unit and the mapping need
+// alike. Cheap next to matching itself; the same for the same frames, options and features.
+struct ClassicalMatchingPlan {
+  std::vector<SfmCamera> cams;
+  std::vector<int> cam_of;
+  bool focal_known = false, per_frame_camera = false, lens_known = false;
+  std::vector<Eigen::Matrix3d> K;
+  std::vector<std::pair<int, int>> pairs;
+  // The features matching sees (keypoints undistorted when a lens is known).
+  std::vector<ImageFeatures> MatchingFeatures(const std::vector<ImageFeatures>& feats) const;
+  // Matches and verifies some of the pairs: each pair's result does not depend on the others,
+  // so blocks of pairs matched apart give, in pair order, what all of them matched at once give.
+  std::vector<VerifiedPair> Match(const std::vector<ImageFeatures>& matching_features, const std::vector<std::pair<int, int>>& some_pairs,
+                                  const MatchingOptions& opt) const;
+};
+ClassicalMatchingPlan PlanClassicalMatching(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                                            const std::vector<ImageFeatures>& feats);
+
+// Features and verified pairs computed elsewhere (the core stage's units), in frame and pair order.
+struct ClassicalSparseInputs {
+  std::vector<ImageFeatures> features;
+  std::vector<VerifiedPair> verified;
+};
+
 Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                              ClassicalReport* report, const std::vector<Pose>* known_poses = nullptr);
+                              ClassicalReport* report, const std::vector<Pose>* known_poses = nullptr, const ClassicalSparseInputs* inputs = nullptr);
 int RunClassicalDense(const std::vector<Frame>& frames, const ClassicalOptions& opt, Prediction& pred, ClassicalReport* report,
                       const std::string& unit_dir, const PatchMatchUnit* only = nullptr);
 

@@ -169,8 +169,13 @@ std::vector<VerifiedPair> MatchAndVerify(const std::vector<ImageFeatures>& feats
   // FLANN's randomised trees draw from the calling thread's cv::theRNG() (std::rand() in other
   // OpenCV builds), whose state depends on whatever ran before in the process: build them one by
   // one from a fixed seed so matching (and the whole reconstruction) is the same on every run.
+  // Only the images these pairs name (a block of pairs matched on its own); each image's trees
+  // depend on its own seed alone, so a block gets the trees the whole set would.
+  std::vector<char> used(n, 0);
+  for (const auto& [i, j] : pairs) used[i] = used[j] = 1;
   std::vector<std::unique_ptr<cv::flann::Index>> index(n);
   for (int i = 0; i < n; ++i) {
+    if (!used[i]) continue;
     cvflann::seed_random(1000u + unsigned(i));
     if (feats[i].descriptors.rows >= 2)
       index[i] = std::make_unique<cv::flann::Index>(feats[i].descriptors, cv::flann::KDTreeIndexParams(4), cvflann::FLANN_DIST_L2);
