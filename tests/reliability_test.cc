@@ -290,6 +290,27 @@ TEST(Reliability, AKilledDensePassRedoesOnlyTheFramesItHadNotFinished) {
   EXPECT_EQ(OutputChecksums(ws), OutputChecksums(ref_ws)) << "resumed outputs differ from the uninterrupted run";
 }
 
+// A kill after the fourth frame's features: the re-run reads those four back (and every unit it
+// finished after them), and its outputs equal an uninterrupted run's.
+TEST(Reliability, AKilledFeaturePassRedoesOnlyTheImagesItHadNotFinished) {
+  test::TempDir t("fault-features");
+  const std::string ref_ws = t / "ref", ws = t / "ws";
+  std::string out;
+  ASSERT_EQ(test::RunDage(Join(Args(ref_ws)), &out), 0) << out;
+  EXPECT_EQ(ReadJsonFile(ref_ws + "/core/timing.json")["sparse_units_reused"].get<int>(), 0);
+  const pid_t pid = Spawn(Args(ws), "core:features=4");
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "the run was not killed in the feature pass";
+  int kept = 0;
+  for (const auto& e : fs::recursive_directory_iterator(ws + "/core.work"))
+    kept += e.path().parent_path().filename() == "features" && e.path().extension() == ".bin";
+  EXPECT_GE(kept, 4) << "the killed run should leave the frames it finished";
+  ASSERT_EQ(test::RunDage(Join(Args(ws)), &out), 0) << "resume failed: " << out;
+  EXPECT_EQ(ReadJsonFile(ws + "/core/timing.json")["sparse_units_reused"].get<int>(), kept);
+  EXPECT_EQ(OutputChecksums(ws), OutputChecksums(ref_ws)) << "resumed outputs differ from the uninterrupted run";
+}
+
 }  // namespace
 
 // ---- Bad-input suite: every case exits non-zero (no crash signal) with exactly one error line

@@ -9,6 +9,7 @@
 #include "base/error.h"
 #include "base/json_file.h"
 #include "base/path_exists.h"
+#include "base/progress.h"
 #include "export/prediction_io.h"
 #include "stages/core/classical/features.h"
 #include "stages/core/classical/matching.h"
@@ -127,20 +128,49 @@ std::vector<std::pair<int, VerifiedPair>> ReadMatches(const std::string& path) {
   return out;
 }
 
-// Every frame's features: read from the features units' files, computed here where one is missing.
+// Every frame's features: read from the features units' files; computed (in parallel) and
+// written where one is missing, so a killed run keeps the frames it finished.
 std::vector<ImageFeatures> FeaturesOf(const std::vector<Frame>& frames, const ClassicalOptions& opt, const std::string& work_dir, int* read) {
-  std::vector<ImageFeatures> feats(frames.size());
-  *read = 0;
-  for (size_t i = 0; i < frames.size(); ++i) {
-    const std::string path = FeaturesPath(work_dir, int(i));
+  const int n = int(frames.size());
+  std::vector<ImageFeatures> feats(n);
+  std::vector<char> was_read(n, 0);
+  fs::create_directories(work_dir + "/features");
+  Progress prog("features", n);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < n; ++i) {
+    const std::string path = FeaturesPath(work_dir, i);
     if (PathExists(path)) {
       feats[i] = ReadFeatures(path);
-      ++*read;
+      was_read[i] = 1;
     } else {
       feats[i] = ExtractFeatures(frames[i].image, opt.features);
+      WriteFeatures(path, feats[i]);
     }
+    prog.Tick();
   }
+  prog.Done();
+  *read = int(std::count(was_read.begin(), was_read.end(), 1));
   return feats;
+}
+
+// Block b of `units`: the plan's pairs p with p % units == b, matched and verified, each kept
+// pair with its index in the plan.
+std::vector<std::pair<int, VerifiedPair>> MatchBlock(const ClassicalMatchingPlan& plan, const std::vector<ImageFeatures>& matching_features, int b, int units,
+                                                     const MatchingOptions& opt) {
+  std::vector<int> index;
+  std::vector<std::pair<int, int>> block;
+  for (size_t p = b; p < plan.pairs.size(); p += size_t(units)) index.push_back(int(p)), block.push_back(plan.pairs[p]);
+  const std::vector<VerifiedPair> verified = plan.Match(matching_features, block, opt);
+  // Match keeps the pairs that verify, in order: find each one's place in the block.
+  std::vector<std::pair<int, VerifiedPair>> out;
+  size_t k = 0;
+  for (const auto& v : verified) {
+    while (k < block.size() && (block[k].first != v.i || block[k].second != v.j)) ++k;
+    if (k == block.size()) Fail("matching unit " + std::to_string(b), "returned a pair it was not given", "report this as a bug");
+    out.emplace_back(index[k], v);
+    ++k;
+  }
+  return out;
 }
 
 nlohmann::json SparseReportJson(const ClassicalReport& r) {
@@ -149,7 +179,7 @@ nlohmann::json SparseReportJson(const ClassicalReport& r) {
           {"lens", r.lens},                     {"reprojection_rmse_px", r.reprojection_rmse_px},
           {"points", r.points},                 {"mean_track_length", r.mean_track_length},
           {"seconds_sparse", r.seconds_sparse}, {"features_per_image", r.features_per_image},
-          {"model_guided_pairs", r.model_guided_pairs}};
+          {"model_guided_pairs", r.model_guided_pairs}, {"sparse_units_reused", r.sparse_units_reused}};
 }
 
 void SparseReportFromJson(const nlohmann::json& j, const std::string& path, ClassicalReport* r) {
@@ -165,6 +195,7 @@ void SparseReportFromJson(const nlohmann::json& j, const std::string& path, Clas
     r->seconds_sparse = j.at("seconds_sparse");
     r->features_per_image = j.at("features_per_image").get<std::map<std::string, int>>();
     r->model_guided_pairs = j.at("model_guided_pairs");
+    r->sparse_units_reused = j.at("sparse_units_reused");
   } catch (const nlohmann::json::exception& e) {
     Fail(path, std::string("malformed sparse unit report (") + e.what() + ")", "delete the core stage's .work folder and re-run");
   }
@@ -195,43 +226,42 @@ void ClassicalMatchingUnit(const std::vector<Frame>& frames, const ClassicalOpti
     feats[i] = ReadFeatures(path);
   }
   const ClassicalMatchingPlan plan = PlanClassicalMatching(frames, opt, known_intrinsics, feats);
-  std::vector<int> index;
-  std::vector<std::pair<int, int>> block;
-  for (size_t p = b; p < plan.pairs.size(); p += size_t(units)) index.push_back(int(p)), block.push_back(plan.pairs[p]);
-  const std::vector<VerifiedPair> verified = plan.Match(plan.MatchingFeatures(feats), block, opt.matching);
-  // Match keeps the pairs that verify, in order: find each one's place in the block.
-  std::vector<std::pair<int, VerifiedPair>> out;
-  size_t k = 0;
-  for (const auto& v : verified) {
-    while (k < block.size() && (block[k].first != v.i || block[k].second != v.j)) ++k;
-    if (k == block.size()) Fail("matching unit " + std::to_string(b), "returned a pair it was not given", "report this as a bug");
-    out.emplace_back(index[k], v);
-    ++k;
-  }
-  WriteMatches(MatchesPath(work_dir, b), out);
+  WriteMatches(MatchesPath(work_dir, b), MatchBlock(plan, plan.MatchingFeatures(feats), b, units, opt.matching));
 }
 
 Prediction ClassicalSparseUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                                const std::vector<Pose>* known_poses, const std::string& work_dir, int matching_units, ClassicalReport* report) {
   const std::string dir = SparseDir(work_dir);
   if (PathExists(dir + "/report.json")) return ReadClassicalSparseUnit(work_dir, report);
-  // From the features and matching units when every one of them is there (a run of units in
-  // other processes); an in-process run computes both here.
-  bool all_matches = matching_units > 0;
-  for (int b = 0; b < matching_units; ++b) all_matches &= PathExists(MatchesPath(work_dir, b));
-  std::optional<ClassicalSparseInputs> inputs;
-  if (all_matches) {
-    inputs.emplace();
-    int read = 0;
-    inputs->features = FeaturesOf(frames, opt, work_dir, &read);
-    std::vector<std::pair<int, VerifiedPair>> all;
-    for (int b = 0; b < matching_units; ++b)
-      for (auto& pv : ReadMatches(MatchesPath(work_dir, b))) all.push_back(std::move(pv));
-    std::sort(all.begin(), all.end(), [](const auto& a, const auto& c) { return a.first < c.first; });
-    for (auto& [p, v] : all) inputs->verified.push_back(std::move(v));
+  // The features and matching units: read where they are done (by other processes or a run that
+  // was killed), computed here and written as they finish where they are not.
+  ClassicalSparseInputs inputs;
+  int features_read = 0, blocks_read = 0;
+  inputs.features = FeaturesOf(frames, opt, work_dir, &features_read);
+  const ClassicalMatchingPlan plan = PlanClassicalMatching(frames, opt, known_intrinsics, inputs.features);
+  std::vector<ImageFeatures> matching_features;
+  std::vector<std::pair<int, VerifiedPair>> all;
+  Progress prog("matching", matching_units);
+  for (int b = 0; b < matching_units; ++b) {
+    const std::string path = MatchesPath(work_dir, b);
+    std::vector<std::pair<int, VerifiedPair>> block;
+    if (PathExists(path)) {
+      block = ReadMatches(path);
+      ++blocks_read;
+    } else {
+      if (matching_features.empty()) matching_features = plan.MatchingFeatures(inputs.features);
+      block = MatchBlock(plan, matching_features, b, matching_units, opt.matching);
+      WriteMatches(path, block);
+    }
+    for (auto& pv : block) all.push_back(std::move(pv));
+    prog.Tick();
   }
+  prog.Done();
+  std::sort(all.begin(), all.end(), [](const auto& a, const auto& c) { return a.first < c.first; });
+  for (auto& [p, v] : all) inputs.verified.push_back(std::move(v));
   ClassicalReport r;
-  const Prediction pred = RunClassicalSparse(frames, opt, known_intrinsics, &r, known_poses, inputs ? &*inputs : nullptr);
+  const Prediction pred = RunClassicalSparse(frames, opt, known_intrinsics, &r, known_poses, &inputs);
+  r.sparse_units_reused = features_read + blocks_read;
   // Into a partial folder first: a sparse folder is complete or absent (report.json last).
   const std::string partial = dir + ".partial";
   std::error_code ec;

@@ -178,7 +178,8 @@ class CoreStage : public Stage {
   }
   // How the run went rather than what it computed (see kStageTimingFile).
   static nlohmann::json ClassicalTimingJson(const ClassicalReport& cr) {
-    return {{"seconds_sparse", cr.seconds_sparse}, {"seconds_dense", cr.seconds_dense}, {"dense_units_reused", cr.dense_units_reused}};
+    return {{"seconds_sparse", cr.seconds_sparse}, {"seconds_dense", cr.seconds_dense}, {"sparse_units_reused", cr.sparse_units_reused},
+            {"dense_units_reused", cr.dense_units_reused}};
   }
 
   // One chunk (kind set) or the network's whole set.

@@ -29,6 +29,7 @@ struct ClassicalReport {
   std::map<std::string, int> features_per_image;
   int model_guided_pairs = 0;          // pairs the model-guided pass added (0 when it did not run or was dropped)
   int dense_units_reused = 0;          // per-frame PatchMatch maps read back from unit_dir
+  int sparse_units_reused = 0;         // features and matching units read back (core stage's work folder)
 };
 
 // known_intrinsics (may be null): fixed cameras, one for every frame or one per image.
