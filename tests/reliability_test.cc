@@ -11,6 +11,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <random>
 #include <set>
@@ -267,48 +268,48 @@ TEST(Reliability, FaultInjectionAtNamedPointsThenResumeGivesIdenticalOutputs) {
   }
 }
 
+// An uninterrupted run into ref, then a run into ws killed by the fault (in the core stage),
+// then ws resumed. *kept: the unit files (is_unit) the killed run left in the core's scratch.
+void KillInTheCoreAndResume(const std::string& ref_ws, const std::string& ws, const std::string& fault,
+                            const std::function<bool(const fs::path&)>& is_unit, int* kept) {
+  std::string out;
+  ASSERT_EQ(test::RunDage(Join(Args(ref_ws)), &out), 0) << out;
+  const pid_t pid = Spawn(Args(ws), fault);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "the run was not killed at " << fault;
+  *kept = 0;
+  for (const auto& e : fs::recursive_directory_iterator(ws + "/core.work")) *kept += is_unit(e.path());
+  ASSERT_EQ(test::RunDage(Join(Args(ws)), &out), 0) << "resume failed: " << out;
+  EXPECT_FALSE(fs::exists(ws + "/core.work")) << "the stage's scratch outlives the finished stage";
+  EXPECT_EQ(OutputChecksums(ws), OutputChecksums(ref_ws)) << "resumed outputs differ from the uninterrupted run";
+}
+
 // A kill inside the dense pass, after its fifth frame: the re-run reads those five frames'
 // photometric maps back from the stage's scratch and computes only the rest, and its outputs equal
 // an uninterrupted run's.
 TEST(Reliability, AKilledDensePassRedoesOnlyTheFramesItHadNotFinished) {
   test::TempDir t("fault-mvs");
-  const std::string ref_ws = t / "ref", ws = t / "ws";
-  std::string out;
-  ASSERT_EQ(test::RunDage(Join(Args(ref_ws)), &out), 0) << out;
-  EXPECT_EQ(ReadJsonFile(ref_ws + "/core/timing.json")["dense_units_reused"].get<int>(), 0);
-  const pid_t pid = Spawn(Args(ws), "core:mvs=5");
-  int status = 0;
-  waitpid(pid, &status, 0);
-  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "the run was not killed in the dense pass";
   int kept = 0;
-  for (const auto& e : fs::recursive_directory_iterator(ws + "/core.work"))
-    kept += e.path().filename().string().rfind("photometric_", 0) == 0 && e.path().extension() == ".bin";
+  KillInTheCoreAndResume(t / "ref", t / "ws", "core:mvs=5", [](const fs::path& p) {
+    return p.filename().string().rfind("photometric_", 0) == 0 && p.extension() == ".bin";
+  }, &kept);
   EXPECT_EQ(kept, 5) << "the killed run should leave exactly the five finished frames";
-  ASSERT_EQ(test::RunDage(Join(Args(ws)), &out), 0) << "resume failed: " << out;
-  EXPECT_EQ(ReadJsonFile(ws + "/core/timing.json")["dense_units_reused"].get<int>(), 5);
-  EXPECT_FALSE(fs::exists(ws + "/core.work")) << "the stage's scratch outlives the finished stage";
-  EXPECT_EQ(OutputChecksums(ws), OutputChecksums(ref_ws)) << "resumed outputs differ from the uninterrupted run";
+  EXPECT_EQ(ReadJsonFile(t / "ref/core/timing.json")["dense_units_reused"].get<int>(), 0);
+  EXPECT_EQ(ReadJsonFile(t / "ws/core/timing.json")["dense_units_reused"].get<int>(), 5);
 }
 
-// A kill after the fourth frame's features: the re-run reads those four back (and every unit it
-// finished after them), and its outputs equal an uninterrupted run's.
+// A kill after the fourth frame's features: the re-run reads back the images the killed run had
+// finished, and its outputs equal an uninterrupted run's.
 TEST(Reliability, AKilledFeaturePassRedoesOnlyTheImagesItHadNotFinished) {
   test::TempDir t("fault-features");
-  const std::string ref_ws = t / "ref", ws = t / "ws";
-  std::string out;
-  ASSERT_EQ(test::RunDage(Join(Args(ref_ws)), &out), 0) << out;
-  EXPECT_EQ(ReadJsonFile(ref_ws + "/core/timing.json")["sparse_units_reused"].get<int>(), 0);
-  const pid_t pid = Spawn(Args(ws), "core:features=4");
-  int status = 0;
-  waitpid(pid, &status, 0);
-  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "the run was not killed in the feature pass";
   int kept = 0;
-  for (const auto& e : fs::recursive_directory_iterator(ws + "/core.work"))
-    kept += e.path().parent_path().filename() == "features" && e.path().extension() == ".bin";
+  KillInTheCoreAndResume(t / "ref", t / "ws", "core:features=4", [](const fs::path& p) {
+    return p.parent_path().filename() == "features" && p.extension() == ".bin";
+  }, &kept);
   EXPECT_GE(kept, 4) << "the killed run should leave the frames it finished";
-  ASSERT_EQ(test::RunDage(Join(Args(ws)), &out), 0) << "resume failed: " << out;
-  EXPECT_EQ(ReadJsonFile(ws + "/core/timing.json")["sparse_units_reused"].get<int>(), kept);
-  EXPECT_EQ(OutputChecksums(ws), OutputChecksums(ref_ws)) << "resumed outputs differ from the uninterrupted run";
+  EXPECT_EQ(ReadJsonFile(t / "ref/core/timing.json")["sparse_units_reused"].get<int>(), 0);
+  EXPECT_EQ(ReadJsonFile(t / "ws/core/timing.json")["sparse_units_reused"].get<int>(), kept);
 }
 
 }  // namespace
