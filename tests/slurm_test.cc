@@ -32,7 +32,8 @@ bool HaveCluster() {
   } while (0)
 
 std::string Images() { return test::CachedSceneDir(320, 240, 6) + "/images"; }
-std::string Args(const std::string& ws) { return "reconstruct " + Images() + " -o " + ws + " --mesh none"; }
+// Every stage, the Poisson mesh included.
+std::string Args(const std::string& ws) { return "reconstruct " + Images() + " -o " + ws; }
 
 // Every output of every stage with its checksum.
 std::map<std::string, std::string> Checksums(const std::string& ws) {

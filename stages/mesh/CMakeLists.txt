@@ -1,5 +1,5 @@
 find_package(CGAL REQUIRED)
-add_library(dage_mesh mesh.cc grid_mesh.cc)
+add_library(dage_mesh mesh.cc grid_mesh.cc creation_order_arena.cc)
 target_link_libraries(dage_mesh PUBLIC dage_scene PRIVATE dage_fusion CGAL::CGAL spdlog::spdlog)
 add_library(dage_mesh_stage mesh_stage.cc)
 target_link_libraries(dage_mesh_stage PUBLIC dage_base PRIVATE dage_mesh dage_formats)

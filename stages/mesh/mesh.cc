@@ -1,6 +1,8 @@
 // The only translation unit that includes CGAL (slow to compile): surface reconstruction and
 // its cleanup.
 #include "stages/mesh/mesh.h"
+// Before any CGAL header: it sets CGAL_ALLOCATOR.
+#include "stages/mesh/creation_order_arena.h"
 
 #include <CGAL/Advancing_front_surface_reconstruction.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
@@ -84,6 +86,10 @@ struct WithTimestamp : Base {
 // out so each can be logged): the implicit function on a refined Delaunay mesh, then the
 // surface mesher on its zero level set inside a sphere around an inner point.
 bool PoissonSurface(const std::vector<PointNormal>& pts, double spacing, const MeshOptions& opt, SurfaceMesh* out) {
+  // First, so it outlives every CGAL container below (see creation_order_arena.h). Address
+  // space only: pages are committed as the containers grow.
+  const CreationOrderArena arena(std::size_t(64) << 30);
+  if (!arena.Active()) spdlog::debug("mesh: no address space for the creation-order arena; handle order follows malloc");
   using Function = CGAL::Poisson_reconstruction_function<Kernel>;
   using Traits = CGAL::Robust_circumcenter_traits_3<Kernel>;
   using Vb = WithTimestamp<CGAL::Surface_mesh_vertex_base_3<Traits>>;

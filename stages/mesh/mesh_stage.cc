@@ -12,7 +12,7 @@ class MeshStage : public Stage {
  public:
   explicit MeshStage(MeshOptions& o) : o_(o) {}
   std::string Name() const override { return "mesh"; }
-  int AlgorithmVersion() const override { return 2; }  // 2: Poisson mesher on insertion-ordered handles
+  int AlgorithmVersion() const override { return 3; }  // 2: Poisson mesher on insertion-ordered handles; 3: the Poisson function too (creation-order arena)
   std::vector<OptionSection> Options() override { return {MakeSection("Mesh", "mesh", o_)}; }
   bool Enabled() const override { return o_.method != "none"; }
   void Run(const StageContext& ctx) override {
