@@ -90,12 +90,14 @@ class SlurmStageRun {
     fs::create_directories(plan_.work_dir + "/logs");
     SubmitFrom(0);
     std::string last_status;
+    // The first phase with units not done. Records are never removed while the stage runs, so it
+    // only moves forward: the phases before it are not checked again on every poll.
+    int k = 0;
     while (true) {
       if (Progress::InterruptRequested()) {
         CancelFrom(0);
         Fail(plan_.workspace, "interrupted; the stage's Slurm jobs are cancelled", "re-run the same command to resume (finished units are kept)");
       }
-      int k = 0;
       while (k < int(phases_.size()) && Missing(k).empty()) ++k;
       if (k == int(phases_.size())) return;
       PhaseJobs& ph = phases_[k];

@@ -10,6 +10,7 @@
 #include "base/json_file.h"
 #include "base/path_exists.h"
 #include "base/progress.h"
+#include "export/frames_io.h"
 #include "export/prediction_io.h"
 #include "stages/core/classical/features.h"
 #include "stages/core/classical/matching.h"
@@ -128,8 +129,9 @@ std::vector<std::pair<int, VerifiedPair>> ReadMatches(const std::string& path) {
   return out;
 }
 
-// Every frame's features: read from the features units' files; computed (in parallel) and
-// written where one is missing, so a killed run keeps the frames it finished.
+// Every frame's features: read from the features units' files; computed (in parallel, loading
+// the image when the frame has none) and written where one is missing, so a killed run keeps the
+// frames it finished.
 std::vector<ImageFeatures> FeaturesOf(const std::vector<Frame>& frames, const ClassicalOptions& opt, const std::string& work_dir, int* read) {
   const int n = int(frames.size());
   std::vector<ImageFeatures> feats(n);
@@ -143,7 +145,8 @@ std::vector<ImageFeatures> FeaturesOf(const std::vector<Frame>& frames, const Cl
       feats[i] = ReadFeatures(path);
       was_read[i] = 1;
     } else {
-      feats[i] = ExtractFeatures(frames[i].image, opt.features);
+      // A worker process has not loaded the pixels: only a frame whose unit is missing needs them.
+      feats[i] = ExtractFeatures(frames[i].image.empty() ? LoadFrameImage(frames[i]) : frames[i].image, opt.features);
       WriteFeatures(path, feats[i]);
     }
     prog.Tick();
@@ -238,7 +241,8 @@ Prediction ClassicalSparseUnit(const std::vector<Frame>& frames, const Classical
   ClassicalSparseInputs inputs;
   int features_read = 0, blocks_read = 0;
   inputs.features = FeaturesOf(frames, opt, work_dir, &features_read);
-  const ClassicalMatchingPlan plan = PlanClassicalMatching(frames, opt, known_intrinsics, inputs.features);
+  inputs.plan = PlanClassicalMatching(frames, opt, known_intrinsics, inputs.features);
+  const ClassicalMatchingPlan& plan = inputs.plan;
   std::vector<ImageFeatures> matching_features;
   std::vector<std::pair<int, VerifiedPair>> all;
   Progress prog("matching", matching_units);

@@ -26,9 +26,9 @@ void ClassicalMatchingUnit(const std::vector<Frame>& frames, const ClassicalOpti
                            const std::string& work_dir, int b, int units);
 
 // The mapping unit: reads the model from <work>/sparse when a finished one is there, else
-// computes it (from the features and matching units' files where all of them are there, else
-// features and matching here too), writes it there and reads it back. report gets the sparse
-// half of ClassicalReport.
+// computes it, writes it there and reads it back. Each features and matching unit is read from
+// its file when it is done and computed here (and written) when not; frames need their images
+// only for features units that are missing. report gets the sparse half of ClassicalReport.
 Prediction ClassicalSparseUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                                const std::vector<Pose>* known_poses, const std::string& work_dir, int matching_units, ClassicalReport* report);
 // The model a finished sparse unit left; fails naming the folder when it has not run.

@@ -114,11 +114,12 @@ class CoreStage : public Stage {
       ClassicalMatchingUnit(frames, cs.options, cs.Known(), ctx.work_dir, unit, MatchingUnits(int(frames.size())));
       return;
     }
-    for (auto& f : frames) f.image = LoadFrameImage(f);
     if (phase == "mapping") {
+      // The features units' files; pixels only for a frame whose features unit is missing.
       ClassicalSparseUnit(frames, cs.options, cs.Known(), cs.Poses(), ctx.work_dir, MatchingUnits(int(frames.size())), nullptr);
       return;
     }
+    for (auto& f : frames) f.image = LoadFrameImage(f);
     if (phase != "photometric" && phase != "geometric") Stage::RunUnit(ctx, phase, unit);
     Prediction pred = ReadClassicalSparseUnit(ctx.work_dir, nullptr);
     const PatchMatchUnit only{phase == "geometric", unit};

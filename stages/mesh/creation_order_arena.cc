@@ -5,7 +5,8 @@
 namespace dage {
 namespace {
 thread_local CreationOrderArena* g_current = nullptr;
-// Every arena's address range, for Owns() from any thread (at most a few at once).
+// The current thread's arena's address range, for Owns(). (The Poisson reconstruction that uses
+// an arena allocates and frees its CGAL containers on the thread that made the arena.)
 struct Range {
   const char* begin = nullptr;
   const char* end = nullptr;

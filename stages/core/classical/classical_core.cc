@@ -151,14 +151,14 @@ std::vector<VerifiedPair> ClassicalMatchingPlan::Match(const std::vector<ImageFe
 }
 
 Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                              ClassicalReport* report, const std::vector<Pose>* known_poses, const ClassicalSparseInputs* inputs) {
+                              ClassicalReport* report, const std::vector<Pose>* known_poses, ClassicalSparseInputs* inputs) {
   const auto t0 = std::chrono::steady_clock::now();
   const int n = int(frames.size());
   if (n < 2) Fail("", "the classical core needs at least 2 frames, got " + std::to_string(n), "add more overlapping images");
   std::vector<ImageFeatures> feats(n);
   if (inputs) {
     if (int(inputs->features.size()) != n) Fail("classical core", "was given features of " + std::to_string(inputs->features.size()) + " frames for " + std::to_string(n), "re-run the features units");
-    feats = inputs->features;
+    feats = std::move(inputs->features);
   } else {
     Progress prog("features", n);
 #pragma omp parallel for schedule(dynamic, 1)
@@ -175,13 +175,13 @@ Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalO
   if (textured < 2) Fail("", "fewer than 2 frames have enough texture for features (" + std::to_string(textured) + " of " + std::to_string(n) + ")",
                          "give textured, focused photos");
 
-  ClassicalMatchingPlan plan = PlanClassicalMatching(frames, opt, known_intrinsics, feats);
+  ClassicalMatchingPlan plan = inputs ? std::move(inputs->plan) : PlanClassicalMatching(frames, opt, known_intrinsics, feats);
   std::vector<SfmCamera>& cams = plan.cams;
   const std::vector<int>& cam_of = plan.cam_of;
   const bool focal_known = plan.focal_known, per_frame_camera = plan.per_frame_camera;
   const auto& pairs_to_match = plan.pairs;
   const auto t_feat = std::chrono::steady_clock::now();
-  std::vector<VerifiedPair> verified = inputs ? inputs->verified : plan.Match(plan.MatchingFeatures(feats), pairs_to_match, opt.matching);
+  std::vector<VerifiedPair> verified = inputs ? std::move(inputs->verified) : plan.Match(plan.MatchingFeatures(feats), pairs_to_match, opt.matching);
   spdlog::info("classical: {} of {} pairs verified", verified.size(), pairs_to_match.size());
   const double f_initial = cams[0].f;
   if (opt.self_calibrate && !focal_known && !per_frame_camera && !verified.empty()) {

@@ -60,14 +60,17 @@ struct ClassicalMatchingPlan {
 ClassicalMatchingPlan PlanClassicalMatching(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                                             const std::vector<ImageFeatures>& feats);
 
-// Features and verified pairs computed elsewhere (the core stage's units), in frame and pair order.
+// Features, the matching plan made from them and its verified pairs (in pair order), computed
+// elsewhere (the core stage's units).
 struct ClassicalSparseInputs {
   std::vector<ImageFeatures> features;
+  ClassicalMatchingPlan plan;
   std::vector<VerifiedPair> verified;
 };
 
+// inputs (may be null): used instead of extracting, planning and matching here; moved from.
 Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                              ClassicalReport* report, const std::vector<Pose>* known_poses = nullptr, const ClassicalSparseInputs* inputs = nullptr);
+                              ClassicalReport* report, const std::vector<Pose>* known_poses = nullptr, ClassicalSparseInputs* inputs = nullptr);
 int RunClassicalDense(const std::vector<Frame>& frames, const ClassicalOptions& opt, Prediction& pred, ClassicalReport* report,
                       const std::string& unit_dir, const PatchMatchUnit* only = nullptr);
 
