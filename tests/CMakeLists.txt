@@ -61,6 +61,7 @@ endif()
 dage_test(reliability_test TIER integration)
 dage_test(slurm_test TIER slurm)
 dage_test(makespan_test TIER unit LIBS dage_pipeline)
+dage_test(base_test TIER unit LIBS dage_base OpenMP::OpenMP_CXX)
 # The ground-truth test core (a test double) for the chunked reconstruction, shared with bench/.
 add_library(dage_ground_truth_core STATIC ground_truth_core.cc)
 target_include_directories(dage_ground_truth_core PUBLIC ${CMAKE_SOURCE_DIR})

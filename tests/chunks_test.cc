@@ -170,8 +170,10 @@ struct ChunkedOutcome {
   nlohmann::json report;
 };
 
-ChunkedOutcome RunOnScene(const LongScene& s, const std::string& ws, ChunkOptions o, const GroundTruthCoreNoise& noise = {}) {
+ChunkedOutcome RunOnScene(const LongScene& s, const std::string& ws, ChunkOptions o, const GroundTruthCoreNoise& noise = {}, int workers = 1) {
   ChunkedRunSetup setup{ws + "/work", ws + "/out", noise.metric};
+  setup.workers = workers;
+  setup.threads_each = workers > 1 ? 1 : 0;
   ChunkedOutcome r;
   r.report = RunChunked(s.frames, o, MakeGroundTruthCore(s.dir, noise), setup);
   r.rmse = CentreRmse(ReadPrediction(setup.out_dir), s.gt);
@@ -203,6 +205,29 @@ TEST(ChunkedRun, LoopClosureBringsALongLoopBackToTheChunkNoiseFloor) {
   EXPECT_LE(closed.rmse * 3, open.rmse);
 }
 
+// The chunks and loop chunks solved several at once (loop chunks ahead of their turn) give the
+// decisions and the trajectory of one at a time, to the bit.
+TEST(ChunkedRun, SeveralWorkersGiveTheResultOfOne) {
+  const LongScene s = MakeLongScene("loop600", 600, 1080);
+  test::TempDir one("chunks-one-worker"), three("chunks-three-workers");
+  const ChunkOptions o = ChunksOf(60, 30);
+  const ChunkedOutcome a = RunOnScene(s, one.path(), o, {}, 1);
+  const ChunkedOutcome b = RunOnScene(s, three.path(), o, {}, 3);
+  // Everything but the wall times.
+  auto decisions = [](nlohmann::json r) {
+    r.erase("timing");
+    return r;
+  };
+  EXPECT_EQ(decisions(a.report).dump(1), decisions(b.report).dump(1));
+  EXPECT_GE(a.report["loops_accepted"].get<int>(), 3);
+  const Prediction pa = ReadPrediction(one / "out"), pb = ReadPrediction(three / "out");
+  ASSERT_EQ(pa.frames.size(), pb.frames.size());
+  for (size_t i = 0; i < pa.frames.size(); ++i) {
+    EXPECT_EQ(pa.frames[i].pose.t, pb.frames[i].pose.t) << pa.frames[i].name;
+    EXPECT_EQ(pa.frames[i].pose.R, pb.frames[i].pose.R) << pa.frames[i].name;
+  }
+}
+
 TEST(ChunkedRun, NoLoopIsAcceptedOnATrajectoryThatNeverComesBack) {
   const LongScene s = MakeLongScene("open300", 300, 270);
   test::TempDir ws("chunks-open");
@@ -221,12 +246,12 @@ TEST(ChunkedRun, ALoopChunkTheCoreCannotSolveIsARejectedLoopNotAFailedRun) {
   ChunkOptions o = ChunksOf(60, 30);
   const ChunkSolver truth = MakeGroundTruthCore(s.dir, {});
   int loop_calls = 0;
-  const ChunkSolver refusing = [&](const std::vector<Frame>& f, ChunkUnitKind kind, nlohmann::json* r) {
+  const ChunkSolver refusing = [&](const std::vector<Frame>& f, const std::vector<int>& idx, ChunkUnitKind kind, nlohmann::json* r) {
     if (kind == ChunkUnitKind::kLoop) {
       ++loop_calls;
       Fail("", "no initial pair in this loop chunk", "none");
     }
-    return truth(f, kind, r);
+    return truth(f, idx, kind, r);
   };
   ChunkedRunSetup setup{ws / "work", ws / "out", false};
   const nlohmann::json first = RunChunked(s.frames, o, refusing, setup);
@@ -252,14 +277,15 @@ TEST(ChunkedRun, AMetricCoreIsJoinedBySe3AndAResumedRunReusesEveryChunk) {
   noise.metric = true;
   const ChunkedOutcome first = RunOnScene(s, ws.path(), o, noise);
   EXPECT_EQ(first.report["alignment"], "SE(3)");
+  for (const auto& t : first.report["timing"]["chunks"]) EXPECT_FALSE(t["reused"].get<bool>());
   for (const auto& c : first.report["chunks"]) {
-    EXPECT_FALSE(c["reused"].get<bool>());
     if (c.contains("fit_to_previous")) EXPECT_DOUBLE_EQ(c["fit_to_previous"]["scale"].get<double>(), 1.0);
   }
   const Prediction p1 = ReadPrediction(ws / "out");
   std::filesystem::remove_all(ws / "out");
   const ChunkedOutcome second = RunOnScene(s, ws.path(), o, noise);
-  for (const auto& c : second.report["chunks"]) EXPECT_TRUE(c["reused"].get<bool>());
+  for (const auto& t : second.report["timing"]["chunks"]) EXPECT_TRUE(t["reused"].get<bool>());
+  EXPECT_EQ(second.report["timing"]["chunks"].size(), first.report["chunks"].size());
   const Prediction p2 = ReadPrediction(ws / "out");
   ASSERT_EQ(p1.frames.size(), p2.frames.size());
   for (size_t i = 0; i < p1.frames.size(); ++i) EXPECT_LT((p1.frames[i].pose.t - p2.frames[i].pose.t).norm(), 1e-12);

@@ -35,7 +35,7 @@ Eigen::Vector3d RandomUnit(std::mt19937& g) {
 
 ChunkSolver MakeGroundTruthCore(const std::string& dir, const GroundTruthCoreNoise& noise) {
   auto gt = std::make_shared<GroundTruth>(LoadSynthetic(dir, /*with_depth=*/false));
-  return [gt, dir, noise](const std::vector<Frame>& frames, ChunkUnitKind, nlohmann::json* report) {
+  return [gt, dir, noise](const std::vector<Frame>& frames, const std::vector<int>&, ChunkUnitKind, nlohmann::json* report) {
     std::mt19937 g(HashNames(frames, noise.seed));
     std::uniform_real_distribution<double> u(-1, 1);
     // The chunk's gauge and its drift: rotation and scale about the first camera, translation.

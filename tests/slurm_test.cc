@@ -143,3 +143,18 @@ TEST(Slurm, AUnitThatAlwaysFailsStopsTheRunNamingItAndItsLog) {
   // The units that finished are kept for the next run.
   EXPECT_EQ(ReadJsonFile(t / "ws/manifest.json")["stages"]["core"]["status"], "failed");
 }
+
+// A chunked core: one unit per chunk (each in its sub-workspace), then the stitching; the same
+// outputs as the local run, which solves the chunks side by side in one process.
+TEST(Slurm, AChunkedCoreRunsOneUnitPerChunkAndMatchesTheLocalRun) {
+  DAGE_REQUIRE_SLURM();
+  const std::string args = "reconstruct " + test::CachedSceneDir(320, 240, 12) + "/images --chunk 8 --overlap 4 --sparse-only --mesh none -o ";
+  test::TempDir l("slurm-chunked-local"), t("slurm-chunked");
+  std::string out;
+  ASSERT_EQ(test::RunDage(args + (l / "ws"), &out), 0) << out;
+  ASSERT_EQ(test::RunDage(args + (t / "ws") + " --executor slurm -v", &out), 0) << out;
+  ExpectSameOutputs(Checksums(l / "ws"), Checksums(t / "ws"));
+  const auto units = ReadJsonFile(t / "ws/manifest.json")["stages"]["core"]["units"];
+  EXPECT_EQ(units["chunks"].size(), 2u);
+  EXPECT_EQ(ReadJsonFile(t / "ws/core/report.json")["chunk_graph"]["chunks"].size(), 2u);
+}

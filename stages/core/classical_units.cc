@@ -132,7 +132,8 @@ std::vector<std::pair<int, VerifiedPair>> ReadMatches(const std::string& path) {
 // Every frame's features: read from the features units' files; computed (in parallel, loading
 // the image when the frame has none) and written where one is missing, so a killed run keeps the
 // frames it finished.
-std::vector<ImageFeatures> FeaturesOf(const std::vector<Frame>& frames, const ClassicalOptions& opt, const std::string& work_dir, int* read) {
+std::vector<ImageFeatures> FeaturesOf(const std::vector<Frame>& frames, const ClassicalOptions& opt, const std::string& work_dir, int* read,
+                                      const std::vector<int>* file_index = nullptr) {
   const int n = int(frames.size());
   std::vector<ImageFeatures> feats(n);
   std::vector<char> was_read(n, 0);
@@ -140,7 +141,7 @@ std::vector<ImageFeatures> FeaturesOf(const std::vector<Frame>& frames, const Cl
   Progress prog("features", n);
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < n; ++i) {
-    const std::string path = FeaturesPath(work_dir, i);
+    const std::string path = FeaturesPath(work_dir, file_index ? (*file_index)[i] : i);
     if (PathExists(path)) {
       feats[i] = ReadFeatures(path);
       was_read[i] = 1;
@@ -214,6 +215,20 @@ Prediction ReadClassicalSparseUnit(const std::string& work_dir, ClassicalReport*
   SparseReportFromJson(ReadJsonFile(dir + "/report.json"), dir + "/report.json", &r);
   if (report) *report = r;
   return ReadPrediction(dir);
+}
+
+Prediction ClassicalWithSharedFeatures(const std::vector<Frame>& frames, const std::vector<int>& sequence_index, const ClassicalOptions& opt,
+                                       const KnownIntrinsics* known_intrinsics, const std::string& work_dir, ClassicalReport* report) {
+  if (sequence_index.size() != frames.size()) Fail("classical core", "was given " + std::to_string(sequence_index.size()) + " sequence indices for " + std::to_string(frames.size()) + " frames", "report this as a bug");
+  ClassicalSparseInputs inputs;
+  int read = 0;
+  inputs.features = FeaturesOf(frames, opt, work_dir, &read, &sequence_index);
+  inputs.plan = PlanClassicalMatching(frames, opt, known_intrinsics, inputs.features);
+  inputs.verified = inputs.plan.Match(inputs.plan.MatchingFeatures(inputs.features), inputs.plan.pairs, opt.matching);
+  Prediction pred = RunClassicalSparse(frames, opt, known_intrinsics, report, nullptr, &inputs);
+  RunClassicalDense(frames, opt, pred, report, "");
+  if (report) report->sparse_units_reused = read;
+  return pred;
 }
 
 void ClassicalFeaturesUnit(const Frame& frame, const ClassicalOptions& opt, const std::string& work_dir, int i) {

@@ -31,6 +31,11 @@ void ClassicalMatchingUnit(const std::vector<Frame>& frames, const ClassicalOpti
 // only for features units that are missing. report gets the sparse half of ClassicalReport.
 Prediction ClassicalSparseUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                                const std::vector<Pose>* known_poses, const std::string& work_dir, int matching_units, ClassicalReport* report);
+// The whole classical core (sparse, then dense) on some frames of a sequence, each frame's
+// features read from <work>/features/<sequence_index>.bin when there and computed and written
+// there when not: overlapping chunks of a long sequence extract a shared frame's features once.
+Prediction ClassicalWithSharedFeatures(const std::vector<Frame>& frames, const std::vector<int>& sequence_index, const ClassicalOptions& opt,
+                                       const KnownIntrinsics* known_intrinsics, const std::string& work_dir, ClassicalReport* report);
 // The model a finished sparse unit left; fails naming the folder when it has not run.
 Prediction ReadClassicalSparseUnit(const std::string& work_dir, ClassicalReport* report);
 // Where the dense pass keeps its per-frame maps.

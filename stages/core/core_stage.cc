@@ -1,10 +1,13 @@
 #include "stages/core/core_stage.h"
 
+#include <omp.h>
+
 #include <algorithm>
 
 #include "base/error.h"
 #include "base/json_file.h"
 #include "base/stage.h"
+#include "base/threads.h"
 #include "datasets/intrinsics_spec.h"
 #include "datasets/loaders.h"
 #include "export/frames_io.h"
@@ -60,9 +63,9 @@ class CoreStage : public Stage {
     if (chunk_size > 0) {
       ChunkOptions co = o_.chunks;
       co.size = chunk_size;
-      ChunkedRunSetup setup{ctx.work_dir, ctx.out_dir, o_.type == "dage"};
-      nlohmann::json graph = RunChunked(
-          frames, co, [this](const std::vector<Frame>& f, ChunkUnitKind kind, nlohmann::json* r) { return Solve(f, r, kind); }, setup);
+      nlohmann::json graph = RunChunked(frames, co, ChunkSolverOf(ctx), ChunkSetup(ctx));
+      WriteJsonFile(ctx.out_dir + "/" + kStageTimingFile, graph["timing"]);
+      graph.erase("timing");
       rep = {{"core", o_.type}, {"chunked", true}, {"registered", graph["registered"]}, {"unregistered", int(frames.size()) - graph["registered"].get<int>()},
              {"chunk_graph", graph}};
       WriteJsonFile(ctx.out_dir + "/report.json", rep);
@@ -80,7 +83,7 @@ class CoreStage : public Stage {
       rep = ClassicalReportJson(cr, cs);
       WriteJsonFile(ctx.out_dir + "/" + kStageTimingFile, ClassicalTimingJson(cr));
     } else {
-      pred = Solve(frames, &rep);
+      pred = SolveDage(frames, &rep);
     }
     WritePrediction(ctx.out_dir, pred);
     WriteJsonFile(ctx.out_dir + "/report.json", rep);
@@ -91,7 +94,13 @@ class CoreStage : public Stage {
   // network is one unit.
   std::vector<WorkPhase> Phases(const StageContext& ctx) override {
     const int n = int(LoadFrames(ctx.StageDir("ingest"), /*with_images=*/false).size());
-    if (o_.type != "classical" || ChunkSizeFor(n) > 0) return {};
+    if (const int chunk_size = ChunkSizeFor(n); chunk_size > 0) {
+      // Chunks, then the stitching (loops and the pose graph) in the stage's Run.
+      ChunkOptions co = o_.chunks;
+      co.size = chunk_size;
+      return {{"chunks", ChunkCount(co, n)}};
+    }
+    if (o_.type != "classical") return {};
     std::vector<WorkPhase> phases{{"features", n}, {"matching", MatchingUnits(n)}, {"mapping", 1}};
     if (o_.classical.dense) {
       phases.push_back({"photometric", n});
@@ -102,6 +111,13 @@ class CoreStage : public Stage {
 
   void RunUnit(const StageContext& ctx, const std::string& phase, int unit) override {
     auto frames = LoadFrames(ctx.StageDir("ingest"), /*with_images=*/false);
+    if (phase == "chunks") {
+      ChunkOptions co = o_.chunks;
+      co.size = ChunkSizeFor(int(frames.size()));
+      if (co.size <= 0) Stage::RunUnit(ctx, phase, unit);
+      SolveChunk(frames, co, ChunkSolverOf(ctx), ChunkSetup(ctx), unit);
+      return;
+    }
     const ClassicalSetup cs = SetupClassical(frames);
     if (phase == "features") {
       // One image's pixels only.
@@ -127,6 +143,28 @@ class CoreStage : public Stage {
   }
 
  private:
+  ChunkSolver ChunkSolverOf(const StageContext& ctx) const {
+    return [this, work = ctx.work_dir](const std::vector<Frame>& f, const std::vector<int>& index, ChunkUnitKind kind, nlohmann::json* r) {
+      if (o_.type != "classical") return SolveDage(f, r);
+      // Each frame's features once for all the chunks and loop chunks that hold it.
+      const ClassicalSetup cs = SetupClassical(f, kind);
+      ClassicalReport cr;
+      Prediction pred = ClassicalWithSharedFeatures(f, index, cs.options, cs.Known(), work, &cr);
+      *r = ClassicalReportJson(cr, cs);
+      return pred;
+    };
+  }
+  // The classical core's chunks are solved several at once, one thread each: most of a chunk's
+  // time is the incremental mapping, which runs on one thread. A DAGE chunk is sized to the
+  // memory budget, so one at a time.
+  ChunkedRunSetup ChunkSetup(const StageContext& ctx) const {
+    ChunkedRunSetup setup{ctx.work_dir, ctx.out_dir, o_.type == "dage"};
+    if (o_.type == "classical") {
+      setup.workers = WorkerThreads() > 0 ? WorkerThreads() : omp_get_num_procs();
+      setup.threads_each = 1;
+    }
+    return setup;
+  }
   int MatchingUnits(int frames) const { return std::max(1, (frames + o_.images_per_matching_unit - 1) / o_.images_per_matching_unit); }
 
   // Frames per chunk, or 0 for one pass: as given, else automatic (the DAGE core when one pass
@@ -183,22 +221,12 @@ class CoreStage : public Stage {
             {"dense_units_reused", cr.dense_units_reused}};
   }
 
-  // One chunk (kind set) or the network's whole set.
-  Prediction Solve(const std::vector<Frame>& frames, nlohmann::json* report, std::optional<ChunkUnitKind> kind = std::nullopt) const {
-    Prediction pred;
-    nlohmann::json& rep = *report;
-    if (o_.type == "classical") {
-      const ClassicalSetup cs = SetupClassical(frames, kind);
-      ClassicalReport cr;
-      pred = RunClassicalCore(frames, cs.options, cs.Known(), &cr, cs.Poses());
-      rep = ClassicalReportJson(cr, cs);
-    } else {
-      std::optional<Intrinsics> known;
-      // (The network takes one focal for the whole set: a rig file is refused here.)
-      if (!o_.intrinsics.empty()) known = ParseIntrinsicsSpec(o_.intrinsics);
-      pred = RunDageCore(frames, o_.dage, known ? &*known : nullptr, &rep);
-    }
-    return pred;
+  // The network on a chunk or on the whole set.
+  Prediction SolveDage(const std::vector<Frame>& frames, nlohmann::json* report) const {
+    std::optional<Intrinsics> known;
+    // (The network takes one focal for the whole set: a rig file is refused here.)
+    if (!o_.intrinsics.empty()) known = ParseIntrinsicsSpec(o_.intrinsics);
+    return RunDageCore(frames, o_.dage, known ? &*known : nullptr, report);
   }
 
   CoreOptions& o_;

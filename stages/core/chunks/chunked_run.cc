@@ -12,6 +12,7 @@
 #include <set>
 
 #include "base/error.h"
+#include "base/job_pool.h"
 #include "base/json_file.h"
 #include "base/progress.h"
 #include "export/frames_io.h"
@@ -34,6 +35,8 @@ std::string Stem(const char* prefix, int a, int b = -1) {
   return buf;
 }
 
+std::string ChunkDir(const ChunkedRunSetup& setup, int c) { return setup.work_dir + "/" + Stem("chunk", c); }
+
 std::vector<std::string> ReadLines(const std::string& path) {
   std::vector<std::string> out;
   std::ifstream in(path);
@@ -46,24 +49,28 @@ struct UnitUnsolved : Error {
   using Error::Error;
 };
 
-// One sub-workspace: the core's prediction for frames idx, computed once. prediction.json is
-// written last, so its presence (with the same frame list) marks a finished unit.
-Prediction SolveUnit(const std::string& dir, const std::vector<Frame>& all, const std::vector<int>& idx, ChunkUnitKind kind, const ChunkSolver& solve,
-                     nlohmann::json* report, double* seconds, bool* reused) {
+// What solving one sub-workspace gave: computed now or found finished (reused).
+struct UnitResult {
+  double seconds = 0;
+  bool reused = false;
+  nlohmann::json report = nlohmann::json::object();
+};
+
+// One sub-workspace: the core's prediction for frames idx, computed once and left on disk (read
+// it with ReadPrediction). prediction.json is written last, so its presence (with the same frame
+// list) marks a finished unit.
+UnitResult EnsureUnit(const std::string& dir, const std::vector<Frame>& all, const std::vector<int>& idx, ChunkUnitKind kind, const ChunkSolver& solve) {
   std::vector<std::string> names;
   for (int i : idx) names.push_back(all[i].name);
-  *reused = false;
+  UnitResult out;
   const bool same_frames = ReadLines(dir + "/frames.txt") == names;
   // A unit the core could not solve says so in failed.txt; a resumed run does not try again.
-  if (same_frames && fs::exists(dir + "/failed.txt")) {
-    *reused = true;
-    throw UnitUnsolved(ReadFile(dir + "/failed.txt"));
-  }
+  if (same_frames && fs::exists(dir + "/failed.txt")) throw UnitUnsolved(ReadFile(dir + "/failed.txt"));
   if (same_frames && fs::exists(dir + "/prediction.json")) {
-    *reused = true;
-    if (fs::exists(dir + "/report.json")) *report = ReadJsonFile(dir + "/report.json");
-    *seconds = report->value("seconds_unit", 0.0);
-    return ReadPrediction(dir);
+    out.reused = true;
+    if (fs::exists(dir + "/report.json")) out.report = ReadJsonFile(dir + "/report.json");
+    out.seconds = out.report.value("seconds_unit", 0.0);
+    return out;
   }
   std::error_code ec;
   fs::remove_all(dir, ec);
@@ -83,20 +90,20 @@ Prediction SolveUnit(const std::string& dir, const std::vector<Frame>& all, cons
   nlohmann::json rep = nlohmann::json::object();
   Prediction p;
   try {
-    p = solve(sub, kind, &rep);
+    p = solve(sub, idx, kind, &rep);
   } catch (const Error& e) {
     // An interrupt is not the unit's failure; anything else the core refused is.
     if (Progress::InterruptRequested()) throw;
     WriteFileAtomically(dir + "/failed.txt", e.what());
     throw UnitUnsolved(e.what());
   }
-  *seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (p.frames.size() != idx.size()) Fail(dir, "the core returned " + std::to_string(p.frames.size()) + " frames for " + std::to_string(idx.size()), "report this as a bug");
-  rep["seconds_unit"] = *seconds;
+  rep["seconds_unit"] = out.seconds;
   WriteJsonFile(dir + "/report.json", rep);
   WritePrediction(dir, p);
-  *report = rep;
-  return p;
+  out.report = rep;
+  return out;
 }
 
 std::vector<int> Range(int b, int e) {
@@ -155,6 +162,24 @@ ChunkLayout ResolveChunkLayout(const ChunkOptions& o, int n) {
   return l;
 }
 
+int ChunkCount(const ChunkOptions& opt, int n) {
+  const ChunkLayout lay = ResolveChunkLayout(opt, n);
+  return int(PlanChunks(n, lay.size, lay.overlap).size());
+}
+
+void SolveChunk(const std::vector<Frame>& frames, const ChunkOptions& opt, const ChunkSolver& solve, const ChunkedRunSetup& setup, int c) {
+  const int n = int(frames.size());
+  const ChunkLayout lay = ResolveChunkLayout(opt, n);
+  const std::vector<ChunkRange> chunks = PlanChunks(n, lay.size, lay.overlap);
+  if (c < 0 || c >= int(chunks.size())) Fail("chunk unit " + std::to_string(c), "is not in the plan of " + std::to_string(chunks.size()) + " chunks", "re-plan the stage");
+  fs::create_directories(setup.work_dir);
+  try {
+    EnsureUnit(ChunkDir(setup, c), frames, Range(chunks[c].begin, chunks[c].end), ChunkUnitKind::kChunk, solve);
+  } catch (const UnitUnsolved&) {
+    // failed.txt holds the core's answer; the stitching unit reports it as a one-pass run would.
+  }
+}
+
 nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& opt, const ChunkSolver& solve, const ChunkedRunSetup& setup) {
   const int n = int(frames.size());
   const ChunkLayout lay = ResolveChunkLayout(opt, n);
@@ -167,28 +192,53 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
   rep["overlap"] = lay.overlap;
   rep["alignment"] = with_scale ? "Sim(3)" : "SE(3)";
   rep["chunks"] = nlohmann::json::array();
+  // How long the units took and whether they were found done: not part of the result.
+  rep["timing"] = {{"chunks", nlohmann::json::array()}, {"loop_chunks", nlohmann::json::object()}};
 
-  // ---- chunks, each joined to the one before ---------------------------------------------
+  // ---- chunks, solved a few at a time (each on its own is independent of the others), and
+  // the retrieval index for the loops beside them -----------------------------------------
+  const bool find_loops = opt.loops && C >= 2;
+  RetrievalIndex index;
+  std::vector<UnitResult> solved(C);
+  {
+    Progress progress("chunks", C);
+    // The retrieval index first: it is one long job, best run beside the chunks. Then the even
+    // chunks, which share no frame, and the odd ones, which find what a core keeps per frame
+    // (the classical core's features) done by both neighbours.
+    std::vector<int> order;
+    for (int c = 0; c < C; c += 2) order.push_back(c);
+    for (int c = 1; c < C; c += 2) order.push_back(c);
+    const int jobs = C + (find_loops ? 1 : 0);
+    RunJobs(jobs, setup.workers, setup.threads_each, [&](int k) {
+      Progress::ThrowIfInterrupted("the chunked reconstruction");
+      if (find_loops && k == 0) {
+        index = BuildRetrievalIndex(frames, opt);
+        return;
+      }
+      const int c = order[k - (find_loops ? 1 : 0)];
+      solved[c] = EnsureUnit(ChunkDir(setup, c), frames, Range(chunks[c].begin, chunks[c].end), ChunkUnitKind::kChunk, solve);
+      progress.Tick();
+    });
+    progress.Done();
+  }
+
+  // ---- each chunk joined to the one before -------------------------------------------------
   std::vector<Sim3> world_from_chunk(C);
   std::vector<PoseGraphEdge> edges;
   std::vector<std::vector<char>> registered(C);
   std::vector<std::vector<Pose>> chunk_poses(C);
-  std::unique_ptr<Prediction> previous;
-  Progress progress("chunks", C);
+  ChunkCache cache(setup.work_dir);
   for (int c = 0; c < C; ++c) {
-    Progress::ThrowIfInterrupted("the chunked reconstruction");
-    nlohmann::json crep;
-    double secs = 0;
-    bool reused = false;
-    auto pred = std::make_unique<Prediction>(
-        SolveUnit(setup.work_dir + "/" + Stem("chunk", c), frames, Range(chunks[c].begin, chunks[c].end), ChunkUnitKind::kChunk, solve, &crep, &secs,
-                  &reused));
-    for (const auto& f : pred->frames) registered[c].push_back(f.registered), chunk_poses[c].push_back(f.pose);
-    nlohmann::json cj = {{"index", c}, {"begin", chunks[c].begin}, {"end", chunks[c].end}, {"registered", pred->NumRegistered()},
-                         {"seconds", secs}, {"reused", reused}, {"core_report", crep}};
+    const Prediction& pred = cache.Get(c);
+    for (const auto& f : pred.frames) registered[c].push_back(f.registered), chunk_poses[c].push_back(f.pose);
+    nlohmann::json core_report = solved[c].report;
+    core_report.erase("seconds_unit");
+    nlohmann::json cj = {{"index", c}, {"begin", chunks[c].begin}, {"end", chunks[c].end}, {"registered", pred.NumRegistered()},
+                         {"core_report", core_report}};
+    rep["timing"]["chunks"].push_back({{"seconds", solved[c].seconds}, {"reused", solved[c].reused}});
     if (c > 0) {
       const std::vector<int> shared = Range(chunks[c].begin, chunks[c - 1].end);
-      const ChunkFit fit = AlignChunks(*previous, *pred, NamesOf(frames, shared), with_scale, opt);
+      const ChunkFit fit = AlignChunks(cache.Get(c - 1), pred, NamesOf(frames, shared), with_scale, opt);
       if (!fit.ok)
         Fail("chunks " + std::to_string(c - 1) + " and " + std::to_string(c) + " (frames " + frames[chunks[c].begin].name + " to " +
                  frames[chunks[c - 1].end - 1].name + ")",
@@ -200,55 +250,107 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
       cj["fit_to_previous"] = FitJson(fit);
     }
     rep["chunks"].push_back(cj);
-    previous = std::move(pred);
-    progress.Tick();
   }
-  previous.reset();
-  progress.Done();
 
   // ---- loops -------------------------------------------------------------------------------
   rep["loops"] = nlohmann::json::array();
-  ChunkCache cache(setup.work_dir);
   int accepted = 0;
-  if (opt.loops && C >= 2) {
-    const RetrievalIndex index = BuildRetrievalIndex(frames, opt);
+  if (find_loops) {
     const auto candidates = FindLoopCandidates(index, opt.loop_candidates, lay.loop_min_gap, lay.loop_nms, opt.loop_min_similarity, 0);
     Progress lp("loop candidates", int(candidates.size()));
     std::set<std::pair<int, int>> loops_between;
     std::vector<int> loops_of_chunk(C, 0);
-    for (const auto& cand : candidates) {
+    RetrievalFeatures probe_features(frames, opt);
+    // A candidate's chunks and its two ends (the frames around each end within its chunk).
+    struct Ends {
+      int A = 0, B = 0;
+      std::vector<int> ei, ej;
+    };
+    auto ends_of = [&](const LoopCandidate& cand) {
+      Ends e;
+      e.A = ChunkOf(chunks, cand.i), e.B = ChunkOf(chunks, cand.j);
+      auto end_of = [&](int centre, int c) {
+        std::vector<int> v;
+        for (int k = std::max(chunks[c].begin, centre - opt.loop_context); k <= std::min(chunks[c].end - 1, centre + opt.loop_context); ++k) v.push_back(k);
+        return v;
+      };
+      e.ei = end_of(cand.i, e.A), e.ej = end_of(cand.j, e.B);
+      return e;
+    };
+    // Which candidates are worth a loop chunk: the strongest first, one accepted loop per chunk
+    // pair, none between neighbouring chunks (their overlap joins them already), and a few per
+    // chunk. "" when the candidate goes on to the checks.
+    auto reason_to_skip = [&](const Ends& e) -> std::string {
+      const std::pair<int, int> chunk_pair{std::min(e.A, e.B), std::max(e.A, e.B)};
+      if (e.A == e.B) return "both ends lie in one chunk";
+      if (std::abs(e.A - e.B) == 1) return "the ends lie in neighbouring chunks, which their overlap already joins";
+      if (loops_between.count(chunk_pair)) return "these two chunks are already joined by a stronger loop";
+      if (loops_of_chunk[e.A] >= opt.loop_max_per_chunk || loops_of_chunk[e.B] >= opt.loop_max_per_chunk)
+        return "chunk " + std::to_string(loops_of_chunk[e.A] >= opt.loop_max_per_chunk ? e.A : e.B) + " already has " +
+               std::to_string(opt.loop_max_per_chunk) + " loops (--Chunks.loop_max_per_chunk)";
+      return "";
+    };
+    // The cheap check before a loop chunk: do the two ends match at all? Up to six frames spread
+    // over each end (the centre among them). Kept per candidate, since a candidate may be probed
+    // ahead of its turn.
+    std::map<int, int> probed;
+    auto probe_inliers = [&](int k, const Ends& e) {
+      if (auto it = probed.find(k); it != probed.end()) return it->second;
+      auto probes = [&](const std::vector<int>& end, int centre) {
+        std::vector<int> out = {centre};
+        const int stride = std::max(1, int(end.size() + 4) / 5);
+        for (size_t q = 0; q < end.size(); q += stride)
+          if (end[q] != centre) out.push_back(end[q]);
+        return out;
+      };
+      return probed[k] = TwoViewInliers(probes(e.ei, candidates[k].i), probes(e.ej, candidates[k].j), probe_features);
+    };
+    auto loop_dir = [&](const LoopCandidate& cand) { return setup.work_dir + "/" + Stem("loop", cand.i, cand.j); };
+    auto loop_frames_of = [](const Ends& e) {
+      std::vector<int> v = e.ei;
+      v.insert(v.end(), e.ej.begin(), e.ej.end());
+      return v;
+    };
+    // With several workers, the loop chunk of candidate k is solved together with those of the
+    // next candidates that would need one if k were rejected (each is the same whoever solves it,
+    // and the decisions below still go one by one, in order); a guess that k's acceptance makes
+    // wrong only costs the time of that worker.
+    auto finished = [&](int k) {
+      const std::string dir = loop_dir(candidates[k]);
+      return fs::exists(dir + "/prediction.json") || fs::exists(dir + "/failed.txt");
+    };
+    auto solve_ahead = [&](int k) {
+      if (finished(k)) return;
+      std::vector<int> group = {k};
+      for (int q = k + 1; q < int(candidates.size()) && int(group.size()) < setup.workers && q <= k + 4 * setup.workers; ++q) {
+        if (finished(q)) continue;
+        const Ends e = ends_of(candidates[q]);
+        if (!reason_to_skip(e).empty()) continue;
+        if (opt.loop_min_inliers > 0 && probe_inliers(q, e) < opt.loop_min_inliers) continue;
+        group.push_back(q);
+      }
+      RunJobs(int(group.size()), setup.workers, setup.threads_each, [&](int g) {
+        const LoopCandidate& cand = candidates[group[g]];
+        try {
+          EnsureUnit(loop_dir(cand), frames, loop_frames_of(ends_of(cand)), ChunkUnitKind::kLoop, solve);
+        } catch (const UnitUnsolved&) {
+          // Its failed.txt gives the answer when the candidate's turn comes.
+        }
+      });
+    };
+    for (int k = 0; k < int(candidates.size()); ++k) {
+      const LoopCandidate& cand = candidates[k];
       Progress::ThrowIfInterrupted("the loop verification");
       nlohmann::json lj = {{"i", cand.i}, {"j", cand.j}, {"frame_i", frames[cand.i].name}, {"frame_j", frames[cand.j].name},
                            {"similarity", cand.similarity}, {"normalised_similarity", cand.normalised}};
-      const int A = ChunkOf(chunks, cand.i), B = ChunkOf(chunks, cand.j);
-      auto end_of = [&](int centre, int c) {
-        std::vector<int> e;
-        for (int k = std::max(chunks[c].begin, centre - opt.loop_context); k <= std::min(chunks[c].end - 1, centre + opt.loop_context); ++k) e.push_back(k);
-        return e;
-      };
-      const std::vector<int> ei = end_of(cand.i, A), ej = end_of(cand.j, B);
-      // Which candidates are worth a loop chunk: the strongest first, one accepted loop per
-      // chunk pair, none between neighbouring chunks (their overlap joins them already), and a
-      // few per chunk.
+      const Ends e = ends_of(cand);
+      const int A = e.A, B = e.B;
+      const std::vector<int>& ei = e.ei;
+      const std::vector<int>& ej = e.ej;
       const std::pair<int, int> chunk_pair{std::min(A, B), std::max(A, B)};
-      std::string reason;
-      if (A == B) reason = "both ends lie in one chunk";
-      else if (std::abs(A - B) == 1) reason = "the ends lie in neighbouring chunks, which their overlap already joins";
-      else if (loops_between.count(chunk_pair)) reason = "these two chunks are already joined by a stronger loop";
-      else if (loops_of_chunk[A] >= opt.loop_max_per_chunk || loops_of_chunk[B] >= opt.loop_max_per_chunk)
-        reason = "chunk " + std::to_string(loops_of_chunk[A] >= opt.loop_max_per_chunk ? A : B) + " already has " +
-                 std::to_string(opt.loop_max_per_chunk) + " loops (--Chunks.loop_max_per_chunk)";
-      // The cheap check first: do the two frames match at all?
+      std::string reason = reason_to_skip(e);
       if (reason.empty() && opt.loop_min_inliers > 0) {
-        // Up to six frames spread over each end (the centre among them).
-        auto probes = [&](const std::vector<int>& end, int centre) {
-          std::vector<const Frame*> out = {&frames[centre]};
-          const int stride = std::max(1, int(end.size() + 4) / 5);
-          for (size_t k = 0; k < end.size(); k += stride)
-            if (end[k] != centre) out.push_back(&frames[end[k]]);
-          return out;
-        };
-        const int inliers = TwoViewInliers(probes(ei, cand.i), probes(ej, cand.j), opt);
+        const int inliers = probe_inliers(k, e);
         lj["two_view_inliers"] = inliers;
         if (inliers < opt.loop_min_inliers)
           reason = "the two frames share " + std::to_string(inliers) + " verified matches (< " + std::to_string(opt.loop_min_inliers) + ")";
@@ -256,18 +358,15 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
       PoseGraphEdge edge;
       Prediction L;
       if (reason.empty()) {
-        std::vector<int> loop_frames = ei;
-        loop_frames.insert(loop_frames.end(), ej.begin(), ej.end());
-        nlohmann::json lrep;
-        double secs = 0;
-        bool reused = false;
+        const std::string dir = loop_dir(cand);
+        if (setup.workers > 1) solve_ahead(k);
         try {
-          L = SolveUnit(setup.work_dir + "/" + Stem("loop", cand.i, cand.j), frames, loop_frames, ChunkUnitKind::kLoop, solve, &lrep, &secs, &reused);
+          rep["timing"]["loop_chunks"][Stem("loop", cand.i, cand.j)] = EnsureUnit(dir, frames, loop_frames_of(e), ChunkUnitKind::kLoop, solve).seconds;
+          L = ReadPrediction(dir);
         } catch (const UnitUnsolved& e) {
           // A loop chunk the core cannot solve is a rejected loop, not a failed run.
           reason = std::string("the core could not solve the loop chunk (") + e.what() + ")";
         }
-        lj["seconds"] = secs;
       }
       if (reason.empty()) {
         std::vector<int> li, lj_local;

@@ -20,13 +20,19 @@ namespace dage {
 enum class ChunkUnitKind { kChunk, kLoop };
 
 // Solves a set of frames (images loaded) as the core would solve a whole sequence; report gets
-// the core's own report.
-using ChunkSolver = std::function<Prediction(const std::vector<Frame>& frames, ChunkUnitKind kind, nlohmann::json* report)>;
+// the core's own report. sequence_index: each frame's index in the whole sequence (what a core
+// may key per-frame results by that chunks share, such as features).
+using ChunkSolver =
+    std::function<Prediction(const std::vector<Frame>& frames, const std::vector<int>& sequence_index, ChunkUnitKind kind, nlohmann::json* report)>;
 
 struct ChunkedRunSetup {
   std::string work_dir;  // the chunks' sub-workspaces: kept across an interrupted run
   std::string out_dir;   // prediction.json and the maps of the joined result
   bool metric = false;   // the core's scale is metric: chunks are joined by SE(3)
+  // Chunks solved at once, each with threads_each OpenMP threads (0: unchanged). More than one
+  // pays where the core has long serial parts (the classical core's incremental mapping); memory
+  // grows with it, so a core whose chunk is sized to the memory (DAGE) keeps one.
+  int workers = 1, threads_each = 0;
 };
 
 // The chunk size and overlap after the options' automatic values (-1, 0) are resolved.
@@ -35,7 +41,15 @@ struct ChunkLayout {
 };
 ChunkLayout ResolveChunkLayout(const ChunkOptions& options, int num_frames);
 
-// frames: without images (each chunk loads its own). Returns the chunk graph for core/report.json.
+// How many chunks RunChunked solves for num_frames frames.
+int ChunkCount(const ChunkOptions& options, int num_frames);
+// Chunk c on its own into its sub-workspace (a unit of work another process may run; RunChunked
+// then finds it done). A chunk the core cannot solve leaves that answer for RunChunked to report.
+void SolveChunk(const std::vector<Frame>& frames, const ChunkOptions& options, const ChunkSolver& solve, const ChunkedRunSetup& setup, int c);
+
+// frames: without images (each chunk loads its own). Returns the chunk graph for core/report.json;
+// its "timing" (seconds per chunk and loop chunk, chunks found done) differs from run to run and
+// belongs in core/timing.json.
 nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& options, const ChunkSolver& solve, const ChunkedRunSetup& setup);
 
 }  // namespace dage

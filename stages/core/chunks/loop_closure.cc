@@ -25,11 +25,24 @@ ImageFeatures FeaturesOf(const Frame& f, const FeatureOptions& fo) {
 
 }  // namespace
 
-int TwoViewInliers(const std::vector<const Frame*>& end_a, const std::vector<const Frame*>& end_b, const ChunkOptions& o) {
-  const FeatureOptions fo = RetrievalFeatureOptions(o);
+RetrievalFeatures::RetrievalFeatures(const std::vector<Frame>& frames, const ChunkOptions& o, size_t capacity)
+    : frames_(frames), options_(RetrievalFeatureOptions(o)), capacity_(std::max<size_t>(1, capacity)) {}
+
+const ImageFeatures& RetrievalFeatures::Of(int frame) {
+  for (auto it = held_.begin(); it != held_.end(); ++it)
+    if (it->first == frame) {
+      held_.splice(held_.begin(), held_, it);
+      return held_.front().second;
+    }
+  if (held_.size() >= capacity_) held_.pop_back();
+  held_.emplace_front(frame, FeaturesOf(frames_.at(frame), options_));
+  return held_.front().second;
+}
+
+int TwoViewInliers(const std::vector<int>& end_a, const std::vector<int>& end_b, RetrievalFeatures& features) {
   std::vector<ImageFeatures> feats;
-  for (const Frame* f : end_a) feats.push_back(FeaturesOf(*f, fo));
-  for (const Frame* f : end_b) feats.push_back(FeaturesOf(*f, fo));
+  for (int f : end_a) feats.push_back(features.Of(f));
+  for (int f : end_b) feats.push_back(features.Of(f));
   std::vector<std::pair<int, int>> pairs;
   for (int i = 0; i < int(end_a.size()); ++i)
     for (int j = 0; j < int(end_b.size()); ++j) pairs.push_back({i, int(end_a.size()) + j});
@@ -46,14 +59,21 @@ RetrievalIndex BuildRetrievalIndex(const std::vector<Frame>& frames, const Chunk
   const FeatureOptions fo = RetrievalFeatureOptions(o);
   // The vocabulary from at most 200 frames spread over the sequence (a fixed-size sample).
   const int train_frames = std::min(n, 200), step = std::max(1, n / train_frames);
-  std::vector<ImageFeatures> sample;
-  for (int i = 0; i < n; i += step) sample.push_back(FeaturesOf(frames[i], fo));
+  std::vector<int> sampled;
+  for (int i = 0; i < n; i += step) sampled.push_back(i);
+  std::vector<ImageFeatures> sample(sampled.size());
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int k = 0; k < int(sampled.size()); ++k) sample[k] = FeaturesOf(frames[sampled[k]], fo);
   const VocabularyTree tree = TrainVocabulary(sample, 10, 4, 100000, 1u);
-  sample.clear();
   index.num_words = tree.NumWords();
   index.words.resize(n);
+  // The sampled frames' words from the features already in hand, the others' computed one by one
+  // (so memory holds the sample, not the sequence).
+  std::vector<int> sample_of(n, -1);
+  for (int k = 0; k < int(sampled.size()); ++k) sample_of[sampled[k]] = k;
 #pragma omp parallel for schedule(dynamic, 1)
-  for (int i = 0; i < n; ++i) index.words[i] = WordsOf(FeaturesOf(frames[i], fo).descriptors, tree);
+  for (int i = 0; i < n; ++i)
+    index.words[i] = WordsOf(sample_of[i] >= 0 ? sample[sample_of[i]].descriptors : FeaturesOf(frames[i], fo).descriptors, tree);
   return index;
 }
 
