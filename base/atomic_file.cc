@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -31,6 +32,10 @@ static void SyncFile(const std::string& path) {
   if (rc != 0) Fail(path, std::string("fsync failed: ") + std::strerror(errno), "check free disk space");
 }
 
+namespace {
+std::atomic<unsigned long> g_writes{0};
+}  // namespace
+
 void WriteAtomically(const std::string& path, const std::function<void(const std::string&)>& write) {
   const fs::path p(path);
   if (p.has_parent_path()) {
@@ -39,8 +44,10 @@ void WriteAtomically(const std::string& path, const std::function<void(const std
     if (ec) Fail(p.parent_path().string(), "cannot create folder: " + ec.message(), "choose a writable output folder");
   }
   // The temporary keeps the extension (codecs such as cv::imwrite choose by it) and is
-  // marked ".tmp-<pid>" so no reader mistakes it for a finished file.
-  const std::string tmp = (p.parent_path() / (p.stem().string() + ".tmp-" + std::to_string(::getpid()) + p.extension().string())).string();
+  // marked ".tmp-<pid>-<n>" so no reader mistakes it for a finished file.
+  const std::string tmp = (p.parent_path() / (p.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(g_writes++) +
+                                              p.extension().string()))
+                              .string();
   try {
     write(tmp);
     if (!fs::exists(tmp)) Fail(path, "writer produced no file", "report this as a bug");

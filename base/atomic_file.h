@@ -1,5 +1,6 @@
-// Crash-safe file output: data goes to "<stem>.tmp-<pid><ext>" beside <path>, is fsync'ed, then renamed
-// over <path>, so a killed run never leaves a file that looks finished.
+// Crash-safe file output: data goes to "<stem>.tmp-<pid>-<n><ext>" beside <path> (n counts the
+// process's writes, so threads writing one path at once do not share a temporary), is fsync'ed,
+// then renamed over <path>, so a killed run never leaves a file that looks finished.
 #pragma once
 #include <functional>
 #include <string>

@@ -1,14 +1,17 @@
-// The foundations: the job pool.
+// The foundations: the job pool, atomic files written from several threads.
 #include <gtest/gtest.h>
 #include <omp.h>
 
 #include <atomic>
 #include <chrono>
+#include <filesystem>
 #include <stdexcept>
 #include <thread>
 #include <vector>
 
+#include "base/atomic_file.h"
 #include "base/job_pool.h"
+#include "test_util.h"
 
 namespace dage {
 namespace {
@@ -56,6 +59,33 @@ TEST(JobPool, OneWorkerRunsTheJobsInOrderInTheCallingThread) {
   });
   EXPECT_EQ(order, (std::vector<int>{0, 1, 2, 3, 4}));
   EXPECT_TRUE(same_thread);
+}
+
+// Threads of one process writing the same file at once (two chunks extracting a shared frame's
+// features): every write succeeds and the file is always one writer's contents, whole.
+TEST(AtomicFile, ThreadsWritingOnePathAtOnceEachCommitAWholeFile) {
+  test::TempDir t("atomic-threads");
+  const std::string path = t / "shared.bin";
+  std::atomic<int> failures{0};
+  std::vector<std::thread> threads;
+  for (int w = 0; w < 8; ++w)
+    threads.emplace_back([&, w] {
+      for (int k = 0; k < 50; ++k) {
+        try {
+          WriteFileAtomically(path, std::string(4096, char('a' + w)));
+        } catch (...) {
+          ++failures;
+        }
+      }
+    });
+  for (auto& th : threads) th.join();
+  EXPECT_EQ(failures, 0);
+  const std::string got = ReadFile(path);
+  ASSERT_EQ(got.size(), 4096u);
+  EXPECT_EQ(got, std::string(4096, got[0]));
+  int leftovers = 0;
+  for (const auto& e : std::filesystem::directory_iterator(t.path())) leftovers += e.path().filename() != "shared.bin";
+  EXPECT_EQ(leftovers, 0) << "temporaries left behind";
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <random>
 
+#include "base/atomic_file.h"
 #include "base/error.h"
 #include "export/npy_io.h"
 #include "stages/core/classical/depth_prior.h"
@@ -170,4 +171,79 @@ TEST(DepthPrior, ANoisyPriorInAnyScaleNeedsFewerIterations) {
   EXPECT_LE(one_prior.abs_rel, four.abs_rel * 1.05);
   EXPECT_GE(one_prior.coverage, four.coverage - 0.01);
   EXPECT_LT(one_prior.abs_rel, one.abs_rel);
+}
+
+// A per-frame unit of the dense pass needs the images of its frame's neighbourhood only (a
+// worker loads no others) and writes the map the whole pass writes, byte for byte.
+TEST(PatchMatchUnits, AUnitReadsOnlyItsNeighbourhoodAndWritesTheMapOfTheWholePass) {
+  const auto& sc = test::CachedScene(160, 120, 16);
+  std::vector<Frame> frames;
+  Prediction base;
+  std::mt19937 rng(5);
+  for (size_t i = 0; i < sc.images.size(); ++i) {
+    Frame f;
+    f.name = std::to_string(i) + ".png";
+    f.image = sc.images[i];
+    f.width = f.image.cols;
+    f.height = f.image.rows;
+    frames.push_back(f);
+    FramePrediction fp;
+    fp.name = f.name;
+    fp.registered = true;
+    fp.intrinsics = sc.intrinsics;
+    fp.pose = sc.poses[i];
+    base.frames.push_back(fp);
+    for (int k = 0; k < 100; ++k) {
+      const int x = int(rng() % 160u), y = int(rng() % 120u);
+      const float z = sc.depth[i].at<float>(y, x);
+      if (!(z > 0)) continue;
+      SparsePoint sp;
+      sp.xyz = sc.poses[i].R * Eigen::Vector3d((x - sc.intrinsics.cx) / sc.intrinsics.fx * z, (y - sc.intrinsics.cy) / sc.intrinsics.fy * z, z) +
+               sc.poses[i].t;
+      sp.track.push_back({int(i), -1});
+      base.sparse.points.push_back(sp);
+    }
+  }
+  PatchMatchOptions opt;
+  opt.num_sources = 2;
+  opt.iterations = 2;
+  test::TempDir whole("pm-units-whole"), units("pm-units-apart");
+  Prediction all = base;
+  RunPatchMatch(frames, opt, all, {}, whole.path());
+  // Frames without pixels except those a unit needs.
+  auto frames_for = [&](const PatchMatchUnit& u, int* count) {
+    const std::vector<char> needed = PatchMatchFramesNeeded(base, opt, &u, false);
+    std::vector<Frame> out = frames;
+    *count = 0;
+    for (size_t i = 0; i < out.size(); ++i) {
+      if (!needed[i]) out[i].image.release();
+      *count += needed[i];
+    }
+    return out;
+  };
+  const int r = 7;
+  int photometric_frames = 0, geometric_frames = 0;
+  const PatchMatchUnit geometric_unit{true, r};
+  frames_for(geometric_unit, &geometric_frames);
+  for (int s : SelectSourceFrames(base, r, opt.num_sources, opt.min_tri_angle_deg)) {
+    const PatchMatchUnit u{false, s};
+    Prediction p = base;
+    RunPatchMatch(frames_for(u, &photometric_frames), opt, p, {}, units.path(), &u);
+    EXPECT_EQ(photometric_frames, 1 + opt.num_sources);
+  }
+  {
+    const PatchMatchUnit u{false, r};
+    Prediction p = base;
+    RunPatchMatch(frames_for(u, &photometric_frames), opt, p, {}, units.path(), &u);
+  }
+  Prediction p = base;
+  int count = 0;
+  RunPatchMatch(frames_for(geometric_unit, &count), opt, p, {}, units.path(), &geometric_unit);
+  std::printf("[ units ] images: photometric unit %d, geometric unit %d, of %zu frames\n", photometric_frames, geometric_frames, frames.size());
+  EXPECT_LT(geometric_frames, int(frames.size()));
+  EXPECT_LE(geometric_frames, 1 + opt.num_sources + opt.num_sources * opt.num_sources);
+  char name[64];
+  std::snprintf(name, sizeof name, "geometric_%05d.bin", r);
+  ASSERT_TRUE(fs::exists(units / name));
+  EXPECT_EQ(ReadFile(units / name), ReadFile(whole / name));
 }

@@ -35,7 +35,7 @@ class CoreStage : public Stage {
  public:
   explicit CoreStage(CoreOptions& o) : o_(o) {}
   std::string Name() const override { return "core"; }
-  int AlgorithmVersion() const override { return 5; }  // 2: adaptive SIFT, guided matching, retries; 3: principal-point prior; 4: model-guided matching; 5: dense pass from the sparse model as written to disk
+  int AlgorithmVersion() const override { return 6; }  // 2: adaptive SIFT, guided matching, retries; 3: principal-point prior; 4: model-guided matching; 5: dense pass from the sparse model as written to disk; 6: a chunked run's timings in timing.json, not report.json
   std::vector<OptionSection> Options() override {
     return {MakeSection("Core", "core", o_),
             MakeSection("Features", "core", o_.classical.features),
@@ -135,10 +135,13 @@ class CoreStage : public Stage {
       ClassicalSparseUnit(frames, cs.options, cs.Known(), cs.Poses(), ctx.work_dir, MatchingUnits(int(frames.size())), nullptr);
       return;
     }
-    for (auto& f : frames) f.image = LoadFrameImage(f);
     if (phase != "photometric" && phase != "geometric") Stage::RunUnit(ctx, phase, unit);
     Prediction pred = ReadClassicalSparseUnit(ctx.work_dir, nullptr);
     const PatchMatchUnit only{phase == "geometric", unit};
+    // The pixels of the frame, its sources and (geometric) their sources only.
+    const std::vector<char> needed = PatchMatchFramesNeeded(pred, cs.options.mvs, &only, !cs.options.mvs.depth_prior.empty());
+    for (size_t i = 0; i < frames.size(); ++i)
+      if (i < needed.size() && needed[i]) frames[i].image = LoadFrameImage(frames[i]);
     RunClassicalDense(frames, cs.options, pred, nullptr, ClassicalMvsUnitDir(ctx.work_dir), &only);
   }
 

@@ -47,7 +47,8 @@ int RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatchO
   std::vector<Frame> pinhole(frames.begin(), frames.end());
   for (int i = 0; i < n; ++i) {
     if (!pred.frames[i].registered) continue;
-    pinhole[i].image = UndistortImage(frames[i].image, lens[i], cv::INTER_LINEAR);
+    // (A per-frame unit loads only the images it needs.)
+    if (!frames[i].image.empty()) pinhole[i].image = UndistortImage(frames[i].image, lens[i], cv::INTER_LINEAR);
     if (i < int(priors.size()) && !priors[i].empty()) priors[i] = UndistortImage(priors[i], lens[i], cv::INTER_NEAREST);
     pred.frames[i].intrinsics = lens[i].Pinhole();
   }

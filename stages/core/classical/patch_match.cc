@@ -303,11 +303,34 @@ DepthNormalMap UpsamplePlanes(const DepthNormalMap& coarse, const Intrinsics& kc
 
 }  // namespace
 
+std::vector<char> PatchMatchFramesNeeded(const Prediction& pred, const PatchMatchOptions& opt, const PatchMatchUnit* only, bool with_priors) {
+  const int n = int(pred.frames.size());
+  std::vector<char> needed(n, 0);
+  if (!only || with_priors) {
+    for (int i = 0; i < n; ++i) needed[i] = pred.frames[i].registered;
+    return needed;
+  }
+  if (only->frame < 0 || only->frame >= n || !pred.frames[only->frame].registered) return needed;
+  auto add_with_sources = [&](int r) {
+    needed[r] = 1;
+    std::vector<int> srcs = SelectSourceFrames(pred, r, opt.num_sources, opt.min_tri_angle_deg);
+    for (int s : srcs) needed[s] = 1;
+    return srcs;
+  };
+  const std::vector<int> srcs = add_with_sources(only->frame);
+  if (only->geometric)
+    for (int s : srcs) add_with_sources(s);
+  return needed;
+}
+
 int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred, const std::vector<cv::Mat>& depth_priors,
                   const std::string& unit_dir, const PatchMatchUnit* only) {
   const int n = int(frames.size());
   if (only && (only->frame < 0 || only->frame >= n)) Fail(unit_dir, "PatchMatch unit for frame " + std::to_string(only->frame) + " of " + std::to_string(n), "name a frame of this workspace");
   if (only && unit_dir.empty()) Fail("PatchMatch", "a single unit needs a unit folder to write its map to", "pass the stage's work folder");
+  // A unit touches only its frame's neighbourhood: the other frames' images are neither needed
+  // nor, in a worker process, loaded.
+  const std::vector<char> needed = PatchMatchFramesNeeded(pred, opt, only, !depth_priors.empty());
   // Level 0 is the working resolution (scale, max_side); level l halves level l-1. The coarsest
   // level is solved from random planes, every finer one starts from the level below.
   // Coarse levels stop before the long side falls below min_coarse_side_px: below that the NCC
@@ -333,14 +356,18 @@ int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt
     if (side * s > opt.max_side) s = double(opt.max_side) / side;
     int w = std::max(8, int(std::lround(full.width * s))), h = std::max(8, int(std::lround(full.height * s)));
     cv::Mat g, gf;
-    cv::cvtColor(frames[i].image, g, cv::COLOR_RGB2GRAY);
-    g.convertTo(gf, CV_32F, 1.0 / 255.0);
+    if (needed[i]) {
+      if (frames[i].image.empty()) Fail(frames[i].name, "has no image loaded for the dense pass", "report this as a bug");
+      cv::cvtColor(frames[i].image, g, cv::COLOR_RGB2GRAY);
+      g.convertTo(gf, CV_32F, 1.0 / 255.0);
+    }
     for (int l = 0; l < levels; ++l) {
       if (l > 0) {
         w = std::max(8, (w + 1) / 2);
         h = std::max(8, (h + 1) / 2);
       }
       intr[l][i] = full.Rescaled(w, h);
+      if (!needed[i]) continue;
       if (gf.cols != w || gf.rows != h) cv::resize(gf, gf, cv::Size(w, h), 0, 0, cv::INTER_AREA);
       gray[l][i] = GrayImage::FromMat(gf.ptr<float>(), w, h);
     }
@@ -354,7 +381,7 @@ int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt
   };
   std::vector<RefSetup> setup(n);
   for (int r = 0; r < n; ++r) {
-    if (!pred.frames[r].registered) continue;
+    if (!needed[r]) continue;
     RefSetup& su = setup[r];
     su.srcs = SelectSourceFrames(pred, r, opt.num_sources, opt.min_tri_angle_deg);
     if (su.srcs.empty()) {
@@ -514,7 +541,7 @@ int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt
   // digest and its sources'.
   std::vector<std::string> view_fp(n);
   for (int i = 0; i < n; ++i) {
-    if (!pred.frames[i].registered) continue;
+    if (!needed[i]) continue;
     UnitFingerprint fp;
     fp.Add(pred.frames[i].name);
     const Intrinsics& k = intr[0][i];
@@ -527,7 +554,9 @@ int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt
   }
   std::vector<std::string> photo_fp(n);
   for (int r = 0; r < n; ++r) {
-    if (!pred.frames[r].registered || setup[r].srcs.empty()) continue;
+    if (!needed[r] || setup[r].srcs.empty()) continue;
+    // (A unit's outermost frames, sources of its sources, lack their own sources' views.)
+    if (std::any_of(setup[r].srcs.begin(), setup[r].srcs.end(), [&](int q) { return view_fp[q].empty(); })) continue;
     UnitFingerprint fp;
     fp.Add(levels), fp.Add(setup[r].dmin), fp.Add(setup[r].dmax), fp.Add(opt.seed);
     fp.Add(view_fp[r]);

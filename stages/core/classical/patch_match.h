@@ -48,7 +48,13 @@ struct PatchMatchUnit {
   bool geometric = false;
   int frame = 0;
 };
-// only (may be null): compute that unit alone; pred's maps are then left untouched.
+// The frames whose images a unit needs, from the sparse model alone: its frame and that frame's
+// sources; for a geometric unit also the sources' sources (the fingerprints of the photometric
+// maps it reads name their sources' images). Every registered frame when only is null or
+// depth priors are given (their common scale comes from all frames).
+std::vector<char> PatchMatchFramesNeeded(const Prediction& pred, const PatchMatchOptions& opt, const PatchMatchUnit* only, bool with_priors);
+// only (may be null): compute that unit alone; pred's maps are then left untouched, and frames
+// that unit does not need (PatchMatchFramesNeeded) may come without their images.
 int RunPatchMatch(const std::vector<Frame>& frames, const PatchMatchOptions& opt, Prediction& pred,
                   const std::vector<cv::Mat>& depth_priors = {}, const std::string& unit_dir = "", const PatchMatchUnit* only = nullptr);
 
