@@ -83,9 +83,9 @@ TEST(Slurm, ARunThroughJobArraysMatchesTheLocalRunChecksumForChecksum) {
   const auto& local = LocalChecksums();
   test::TempDir t("slurm-run");
   std::string out;
-  // Matching in three blocks of pairs here (one for the local run's in-process matching): the
-  // outputs must not depend on how the pairs were dealt out.
-  ASSERT_EQ(test::RunDage(Args(t / "ws") + " --executor slurm --Core.images_per_matching_unit 2 -v", &out), 0) << out;
+  // Matching in three blocks of pairs and fusion in three groups of frames here (one of each for
+  // the local run): the outputs must not depend on how the work was dealt out.
+  ASSERT_EQ(test::RunDage(Args(t / "ws") + " --executor slurm --Core.images_per_matching_unit 2 --Fuse.frames_per_unit 2 -v", &out), 0) << out;
   ExpectSameOutputs(local, Checksums(t / "ws"));
   // The core's units: features per frame, three matching blocks, one mapping, a photometric and
   // a geometric map per frame, and on a node with several CPUs, per-frame units side by side.
@@ -95,6 +95,7 @@ TEST(Slurm, ARunThroughJobArraysMatchesTheLocalRunChecksumForChecksum) {
   EXPECT_EQ(units["mapping"].size(), 1u);
   EXPECT_EQ(units["photometric"].size(), 6u);
   EXPECT_EQ(units["geometric"].size(), 6u);
+  EXPECT_EQ(ReadJsonFile(t / "ws/manifest.json")["stages"]["fuse"]["units"]["frames"].size(), 3u);
   const int cpus = int(std::thread::hardware_concurrency());
   const int at_once = MostAtOnce(units["photometric"]);
   std::printf("photometric units at once: %d (CPUs %d)\n", at_once, cpus);

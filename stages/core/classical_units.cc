@@ -10,6 +10,7 @@
 #include "base/json_file.h"
 #include "base/path_exists.h"
 #include "base/progress.h"
+#include "base/raw_bytes.h"
 #include "export/frames_io.h"
 #include "export/prediction_io.h"
 #include "stages/core/classical/features.h"
@@ -24,54 +25,8 @@ std::string SparseDir(const std::string& work_dir) { return work_dir + "/sparse"
 std::string FeaturesPath(const std::string& work_dir, int i) { return work_dir + "/features/" + std::to_string(i) + ".bin"; }
 std::string MatchesPath(const std::string& work_dir, int b) { return work_dir + "/matches/" + std::to_string(b) + ".bin"; }
 
-// Raw little-endian values, exactly as computed (the mapping must see what an in-process run sees).
-class Bytes {
- public:
-  template <typename T>
-  void Put(const T& v) { out_.append(reinterpret_cast<const char*>(&v), sizeof v); }
-  template <typename T>
-  void PutVector(const std::vector<T>& v) { Put(uint64_t(v.size())), out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T)); }
-  const std::string& str() const { return out_; }
-
- private:
-  std::string out_;
-};
-
-class Reader {
- public:
-  Reader(std::string data, std::string path) : data_(std::move(data)), path_(std::move(path)) {}
-  template <typename T>
-  T Get() {
-    T v;
-    Need(sizeof v);
-    std::memcpy(&v, data_.data() + pos_, sizeof v);
-    pos_ += sizeof v;
-    return v;
-  }
-  template <typename T>
-  std::vector<T> GetVector() {
-    const uint64_t n = Get<uint64_t>();
-    if (n > (data_.size() - pos_) / sizeof(T)) Corrupt();
-    std::vector<T> v(n);
-    std::memcpy(v.data(), data_.data() + pos_, n * sizeof(T));
-    pos_ += n * sizeof(T);
-    return v;
-  }
-  void End() const {
-    if (pos_ != data_.size()) Corrupt();
-  }
-
- private:
-  void Need(size_t n) const {
-    if (data_.size() - pos_ < n) Corrupt();
-  }
-  [[noreturn]] void Corrupt() const { Fail(path_, "is truncated or corrupt", "delete it and re-run its unit"); }
-  std::string data_, path_;
-  size_t pos_ = 0;
-};
-
 void WriteFeatures(const std::string& path, const ImageFeatures& f) {
-  Bytes b;
+  RawBytesWriter b;
   b.PutVector(f.keypoints);
   b.PutVector(f.scales);
   b.Put(int32_t(f.descriptors.rows)), b.Put(int32_t(f.descriptors.cols));
@@ -85,7 +40,7 @@ void WriteFeatures(const std::string& path, const ImageFeatures& f) {
 }
 
 ImageFeatures ReadFeatures(const std::string& path) {
-  Reader r(ReadFile(path), path);
+  RawBytesReader r(ReadFile(path), path);
   ImageFeatures f;
   f.keypoints = r.GetVector<Eigen::Vector2d>();
   f.scales = r.GetVector<float>();
@@ -102,7 +57,7 @@ ImageFeatures ReadFeatures(const std::string& path) {
 
 // The verified pairs of one block, each with its index in the plan's pair list.
 void WriteMatches(const std::string& path, const std::vector<std::pair<int, VerifiedPair>>& pairs) {
-  Bytes b;
+  RawBytesWriter b;
   b.Put(uint64_t(pairs.size()));
   for (const auto& [p, v] : pairs) {
     b.Put(int32_t(p)), b.Put(int32_t(v.i)), b.Put(int32_t(v.j)), b.Put(int32_t(v.homography_inliers));
@@ -114,7 +69,7 @@ void WriteMatches(const std::string& path, const std::vector<std::pair<int, Veri
 }
 
 std::vector<std::pair<int, VerifiedPair>> ReadMatches(const std::string& path) {
-  Reader r(ReadFile(path), path);
+  RawBytesReader r(ReadFile(path), path);
   const uint64_t n = r.Get<uint64_t>();
   std::vector<std::pair<int, VerifiedPair>> out;
   for (uint64_t k = 0; k < n; ++k) {

@@ -11,7 +11,10 @@
 
 #include "fusion/cloud_ops.h"
 #include "scene/pointmap_lookup.h"
+#include "base/atomic_file.h"
+#include "base/path_exists.h"
 #include "base/progress.h"
+#include "base/raw_bytes.h"
 #include "base/error.h"
 
 namespace dage {
@@ -71,9 +74,37 @@ Eigen::Vector3f PixelNormal(const cv::Mat& P, int x, int y) {
   return n;
 }
 
+// A frame's share of the cloud and the count of its pixels past the confidence and edge masks.
+struct FrameShare {
+  PointCloud cloud;
+  uint64_t after_confidence = 0;
+};
+
+std::string SharePath(const std::string& unit_dir, int i) { return unit_dir + "/frames/" + std::to_string(i) + ".bin"; }
+
+void WriteShare(const std::string& path, const FrameShare& f) {
+  RawBytesWriter b;
+  b.PutVector(f.cloud.points), b.PutVector(f.cloud.normals), b.PutVector(f.cloud.colors), b.PutVector(f.cloud.confidence);
+  b.Put(f.after_confidence);
+  WriteFileAtomically(path, b.str());
+}
+
+FrameShare ReadShare(const std::string& path) {
+  RawBytesReader r(ReadFile(path), path);
+  FrameShare f;
+  f.cloud.points = r.GetVector<Eigen::Vector3f>();
+  f.cloud.normals = r.GetVector<Eigen::Vector3f>();
+  f.cloud.colors = r.GetVector<std::array<uint8_t, 3>>();
+  f.cloud.confidence = r.GetVector<float>();
+  f.after_confidence = r.Get<uint64_t>();
+  r.End();
+  return f;
+}
+
 }  // namespace
 
-PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, const FuseOptions& opt, FuseReport* report) {
+PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, const FuseOptions& opt, FuseReport* report,
+                          const std::string& unit_dir, const std::vector<int>* only) {
   FuseReport rep;
   const int n = int(pred.frames.size());
   const double s = pred.metric_scale;
@@ -112,11 +143,31 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
     return out;
   };
   std::vector<PointCloud> per_frame(n);
-  Progress prog("fuse", n);
-  for (int i = 0; i < n; ++i) {
+  std::vector<int> todo;
+  if (only) {
+    for (int i : *only)
+      if (i >= 0 && i < n) todo.push_back(i);
+  } else {
+    for (int i = 0; i < n; ++i) todo.push_back(i);
+  }
+  Progress prog("fuse", int(todo.size()));
+  for (int i : todo) {
     auto& f = pred.frames[i];
     Progress::ThrowIfInterrupted("fusion");
-    if (keep[i].empty()) { prog.Tick(); continue; }
+    const std::string share_path = unit_dir.empty() ? "" : SharePath(unit_dir, i);
+    if (!share_path.empty() && PathExists(share_path)) {
+      FrameShare share = ReadShare(share_path);
+      per_frame[i] = std::move(share.cloud);
+      rep.after_confidence += share.after_confidence;
+      rep.after_consistency += per_frame[i].size();
+      prog.Tick();
+      continue;
+    }
+    if (keep[i].empty()) {
+      if (!share_path.empty()) WriteShare(share_path, {});
+      prog.Tick();
+      continue;
+    }
     const auto nbs = neighbours(i);
     PointCloud& pc = per_frame[i];
     const int H = f.points.rows, W = f.points.cols;
@@ -151,9 +202,11 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
       }
     rep.after_confidence += kept_conf;
     rep.after_consistency += pc.size();
+    if (!share_path.empty()) WriteShare(share_path, {pc, kept_conf});
     prog.Tick();
   }
   prog.Done();
+  if (only) return {};
   // Extent from all kept points (used for the relative tolerances).
   std::vector<Eigen::Vector3f> all;
   for (const auto& pc : per_frame) all.insert(all.end(), pc.points.begin(), pc.points.end());

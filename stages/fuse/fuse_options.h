@@ -26,6 +26,7 @@ struct FuseOptions {
   int normal_neighbours = 20;
   int max_points_per_frame = 400000;
   int consistency_neighbours = 10;
+  int frames_per_unit = 8;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(conf_threshold, "", "Absolute confidence threshold (used when conf_percentile < 0)");
     DAGE_OPTION(conf_percentile, "percent", "Drop this percentile of confidence per frame (0-100; < 0: absolute threshold)");
@@ -46,6 +47,7 @@ struct FuseOptions {
     DAGE_OPTION(outlier_std, "std devs", "Statistical outlier removal: multiplier (0: off)");
     DAGE_OPTION(normal_neighbours, "count", "PCL normal estimation neighbours");
     DAGE_OPTION(max_points_per_frame, "count", "Uniform subsampling of larger pointmaps");
+    DAGE_OPTION(frames_per_unit, "frames", "Frames per work unit of the per-frame part of fusion (--executor slurm: one task each)");
   }
 };
 
