@@ -163,8 +163,10 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
       prog.Tick();
       continue;
     }
+    // Only a work unit writes its shares: in one process they would be gigabytes of pointmap-sized
+    // files for work that is quick to redo.
     if (keep[i].empty()) {
-      if (!share_path.empty()) WriteShare(share_path, {});
+      if (only && !share_path.empty()) WriteShare(share_path, {});
       prog.Tick();
       continue;
     }
@@ -202,7 +204,7 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
       }
     rep.after_confidence += kept_conf;
     rep.after_consistency += pc.size();
-    if (!share_path.empty()) WriteShare(share_path, {pc, kept_conf});
+    if (only && !share_path.empty()) WriteShare(share_path, {pc, kept_conf});
     prog.Tick();
   }
   prog.Done();

@@ -19,9 +19,9 @@ struct FuseReport {
 };
 
 // frames may be empty of images (then colours are grey).
-// unit_dir (may be empty): each frame's share of the cloud (its kept pixels in world coordinates,
-// before ICP) is kept in <unit_dir>/frames/<i>.bin, read back when there and written when
-// computed, so per-frame work done by other processes or a killed run is not done again.
+// unit_dir (may be empty): where work units keep each frame's share of the cloud (its kept
+// pixels in world coordinates, before ICP), <unit_dir>/frames/<i>.bin; a share found there is
+// read back instead of computed.
 // only (may be null): compute and write those frames' shares only (a work unit) and return an
 // empty cloud; their images are the only ones needed.
 PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, const FuseOptions& opt, FuseReport* report,
