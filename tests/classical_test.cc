@@ -416,6 +416,26 @@ TEST(ClassicalReal, SevenScenesFiftyFramesWithGivenIntrinsics) {
   EXPECT_LT(tm.ate_rmse, 0.05) << "ATE " << tm.ate_rmse;
 }
 
+// All 200 frames in chunks of 40 (overlap 10) against one pass, through the dage command: every
+// frame registered, and the chunked trajectory within 1.3x of the one pass's camera-centre RMSE.
+// About 10 minutes; the core's time is measured by bench/seven_scenes_chunks.sh.
+//   ./build/tests/classical_test --gtest_also_run_disabled_tests --gtest_filter='*SevenScenesInChunks*'
+TEST(ClassicalReal, DISABLED_SevenScenesInChunksAgainstOnePass) {
+  DAGE_REQUIRE_SHARED("datasets/7scenes-seq");
+  const std::string data = test::SharedDir() + "/datasets/7scenes-seq";
+  const std::string args = "reconstruct " + data + " --glob '*.color.jpg' --intrinsics 585,585,320,240 --gt " + data + " --sparse-only --mesh none -o ";
+  test::TempDir chunked("seven-scenes-chunked"), one("seven-scenes-one-pass");
+  std::string out;
+  ASSERT_EQ(test::RunDage(args + (chunked / "ws") + " --chunk 40 --overlap 10", &out), 0) << out;
+  ASSERT_EQ(test::RunDage(args + (one / "ws"), &out), 0) << out;
+  const auto a = ReadJsonFile(chunked / "ws/eval/summary.json")["poses"], b = ReadJsonFile(one / "ws/eval/summary.json")["poses"];
+  std::printf("7-Scenes 200 frames: RMSE in chunks %.4f m, one pass %.4f m\n", a["ate_rmse"].get<double>(), b["ate_rmse"].get<double>());
+  EXPECT_EQ(a["registered"].get<int>(), 200);
+  EXPECT_EQ(b["registered"].get<int>(), 200);
+  EXPECT_LE(a["ate_rmse"].get<double>(), 1.3 * b["ate_rmse"].get<double>());
+  EXPECT_EQ(ReadJsonFile(chunked / "ws/core/report.json")["chunk_graph"]["chunks"].size(), 7u);
+}
+
 // The Robovision rig captures: 12 grey, dark views on a ring around a small matte object, where
 // COLMAP 3.8 with its defaults builds no model. The rig's intrinsics are given (read from the
 // capture's HALCON files, as --intrinsics CAPTURE does); sparse only.
