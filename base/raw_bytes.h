@@ -30,7 +30,7 @@ class RawBytesReader {
   T Get() {
     T v;
     Need(sizeof v);
-    std::memcpy(&v, data_.data() + pos_, sizeof v);
+    std::memcpy(static_cast<void*>(&v), data_.data() + pos_, sizeof v);
     pos_ += sizeof v;
     return v;
   }
@@ -39,7 +39,7 @@ class RawBytesReader {
     const uint64_t n = Get<uint64_t>();
     if (n > (data_.size() - pos_) / sizeof(T)) Corrupt();
     std::vector<T> v(n);
-    if (n) std::memcpy(v.data(), data_.data() + pos_, n * sizeof(T));
+    if (n) std::memcpy(static_cast<void*>(v.data()), data_.data() + pos_, n * sizeof(T));
     pos_ += n * sizeof(T);
     return v;
   }

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <random>
 
 #include "base/atomic_file.h"
@@ -39,6 +40,41 @@ double DirectNccCost(const std::vector<float>& ref_vals, const std::vector<float
   const double mr = sr / sw, ms = ss / sw;
   const double cov = srs / sw - mr * ms, vr = srr / sw - mr * mr, vs = sss / sw - ms * ms;
   return std::clamp(1.0 - cov / std::sqrt(vr * vs), 0.0, 2.0);
+}
+
+// The scene's frames and a prediction with their true cameras and poses, with up to
+// points_per_frame sparse points per frame drawn on the true depth (one-frame tracks, as SfM
+// seeds PatchMatch). before_points(i) runs for frame i before its points are drawn, so a caller
+// drawing from rng for the frame too keeps one order of draws.
+Prediction TruePrediction(const SyntheticScene& sc, std::mt19937& rng, int points_per_frame, std::vector<Frame>* frames,
+                          const std::function<void(size_t)>& before_points = {}) {
+  Prediction pred;
+  for (size_t i = 0; i < sc.images.size(); ++i) {
+    Frame f;
+    f.name = std::to_string(i) + ".png";
+    f.image = sc.images[i];
+    f.width = f.image.cols;
+    f.height = f.image.rows;
+    frames->push_back(f);
+    FramePrediction fp;
+    fp.name = f.name;
+    fp.registered = true;
+    fp.intrinsics = sc.intrinsics;
+    fp.pose = sc.poses[i];
+    pred.frames.push_back(fp);
+    if (before_points) before_points(i);
+    for (int k = 0; k < points_per_frame; ++k) {
+      const int x = int(rng() % unsigned(f.width)), y = int(rng() % unsigned(f.height));
+      const float z = sc.depth[i].at<float>(y, x);
+      if (!(z > 0)) continue;
+      SparsePoint sp;
+      sp.xyz = sc.poses[i].R * Eigen::Vector3d((x - sc.intrinsics.cx) / sc.intrinsics.fx * z, (y - sc.intrinsics.cy) / sc.intrinsics.fy * z, z) +
+               sc.poses[i].t;
+      sp.track.push_back({int(i), -1});
+      pred.sparse.points.push_back(sp);
+    }
+  }
+  return pred;
 }
 
 }  // namespace
@@ -119,39 +155,16 @@ TEST(DepthPrior, ReadsDepthsAndPointmapsAndNamesWhatIsWrong) {
 TEST(DepthPrior, ANoisyPriorInAnyScaleNeedsFewerIterations) {
   const auto& sc = test::CachedScene(320, 240, 8);
   std::vector<Frame> frames;
-  Prediction base;
   std::mt19937 rng(11);
   std::normal_distribution<float> noise(0.f, 0.1f);
   std::vector<cv::Mat> priors;
-  for (size_t i = 0; i < sc.images.size(); ++i) {
-    Frame f;
-    f.name = std::to_string(i) + ".png";
-    f.image = sc.images[i];
-    f.width = f.image.cols;
-    f.height = f.image.rows;
-    frames.push_back(f);
-    FramePrediction fp;
-    fp.name = f.name;
-    fp.registered = true;
-    fp.intrinsics = sc.intrinsics;
-    fp.pose = sc.poses[i];
-    base.frames.push_back(fp);
+  // Sparse points as SfM gives them: they fix the prior's scale and seed both runs alike.
+  const Prediction base = TruePrediction(sc, rng, 200, &frames, [&](size_t i) {
     cv::Mat d = sc.depth[i].clone();
     for (int y = 0; y < d.rows; ++y)
       for (int x = 0; x < d.cols; ++x) d.at<float>(y, x) *= 3.7f * std::clamp(1.f + noise(rng), 0.5f, 1.5f);
     priors.push_back(d);
-    // Sparse points as SfM gives them: they fix the prior's scale and seed both runs alike.
-    for (int k = 0; k < 200; ++k) {
-      const int x = int(rng() % 320u), y = int(rng() % 240u);
-      const float z = sc.depth[i].at<float>(y, x);
-      if (!(z > 0)) continue;
-      SparsePoint sp;
-      sp.xyz = sc.poses[i].R * Eigen::Vector3d((x - sc.intrinsics.cx) / sc.intrinsics.fx * z, (y - sc.intrinsics.cy) / sc.intrinsics.fy * z, z) +
-               sc.poses[i].t;
-      sp.track.push_back({int(i), -1});
-      base.sparse.points.push_back(sp);
-    }
-  }
+  });
   auto run = [&](int iterations, bool with_prior) {
     PatchMatchOptions opt;
     opt.iterations = iterations;
@@ -178,32 +191,8 @@ TEST(DepthPrior, ANoisyPriorInAnyScaleNeedsFewerIterations) {
 TEST(PatchMatchUnits, AUnitReadsOnlyItsNeighbourhoodAndWritesTheMapOfTheWholePass) {
   const auto& sc = test::CachedScene(160, 120, 16);
   std::vector<Frame> frames;
-  Prediction base;
   std::mt19937 rng(5);
-  for (size_t i = 0; i < sc.images.size(); ++i) {
-    Frame f;
-    f.name = std::to_string(i) + ".png";
-    f.image = sc.images[i];
-    f.width = f.image.cols;
-    f.height = f.image.rows;
-    frames.push_back(f);
-    FramePrediction fp;
-    fp.name = f.name;
-    fp.registered = true;
-    fp.intrinsics = sc.intrinsics;
-    fp.pose = sc.poses[i];
-    base.frames.push_back(fp);
-    for (int k = 0; k < 100; ++k) {
-      const int x = int(rng() % 160u), y = int(rng() % 120u);
-      const float z = sc.depth[i].at<float>(y, x);
-      if (!(z > 0)) continue;
-      SparsePoint sp;
-      sp.xyz = sc.poses[i].R * Eigen::Vector3d((x - sc.intrinsics.cx) / sc.intrinsics.fx * z, (y - sc.intrinsics.cy) / sc.intrinsics.fy * z, z) +
-               sc.poses[i].t;
-      sp.track.push_back({int(i), -1});
-      base.sparse.points.push_back(sp);
-    }
-  }
+  const Prediction base = TruePrediction(sc, rng, 100, &frames);
   PatchMatchOptions opt;
   opt.num_sources = 2;
   opt.iterations = 2;

@@ -108,30 +108,27 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
   FuseReport rep;
   const int n = int(pred.frames.size());
   const double s = pred.metric_scale;
-  std::vector<cv::Mat> keep(n);
-  std::vector<cv::Mat> colours(n);
-  for (int i = 0; i < n; ++i) {
-    auto& f = pred.frames[i];
-    if (!f.registered || f.points.empty()) continue;
-    cv::Mat um;
-    if (!opt.mask_dir.empty()) {
-      const std::string mp = opt.mask_dir + "/" + fs::path(f.name).stem().string() + ".png";
-      if (fs::exists(mp)) {
-        um = cv::imread(mp, cv::IMREAD_GRAYSCALE);
-        if (um.empty()) Fail(mp, "mask cannot be decoded", "give 8-bit PNG masks (0 = drop)");
-        cv::resize(um, um, f.points.size(), 0, 0, cv::INTER_NEAREST);
-      }
-    }
-    keep[i] = KeepMask(f, opt, um);
+  // Frames with a pointmap: the candidates for every frame's consistency test.
+  std::vector<char> has_map(n, 0);
+  for (int i = 0; i < n; ++i) has_map[i] = pred.frames[i].registered && !pred.frames[i].points.empty();
+  std::vector<int> todo;
+  if (only) {
+    for (int i : *only)
+      if (i >= 0 && i < n) todo.push_back(i);
+  } else {
+    for (int i = 0; i < n; ++i) todo.push_back(i);
+  }
+  for (int i : todo) {
+    const auto& f = pred.frames[i];
+    if (!has_map[i]) continue;
     for (int y = 0; y < f.points.rows; ++y)
       for (int x = 0; x < f.points.cols; ++x) rep.input_points += ValidMapPoint(f.points.at<cv::Vec3f>(y, x)) && f.confidence.at<float>(y, x) > 0;
-    if (i < int(frames.size()) && !frames[i].image.empty()) cv::resize(frames[i].image, colours[i], f.points.size(), 0, 0, cv::INTER_AREA);
   }
   // Neighbours for the consistency test: frames with the closest centres and similar view directions.
   auto neighbours = [&](int i) {
     std::vector<std::pair<double, int>> c;
     for (int j = 0; j < n; ++j) {
-      if (j == i || keep[j].empty()) continue;
+      if (j == i || !has_map[j]) continue;
       const double d = (pred.frames[j].pose.t - pred.frames[i].pose.t).norm();
       const double dir = pred.frames[j].pose.R.col(2).dot(pred.frames[i].pose.R.col(2));
       if (dir < 0.0) continue;
@@ -143,13 +140,6 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
     return out;
   };
   std::vector<PointCloud> per_frame(n);
-  std::vector<int> todo;
-  if (only) {
-    for (int i : *only)
-      if (i >= 0 && i < n) todo.push_back(i);
-  } else {
-    for (int i = 0; i < n; ++i) todo.push_back(i);
-  }
   Progress prog("fuse", int(todo.size()));
   for (int i : todo) {
     auto& f = pred.frames[i];
@@ -165,11 +155,23 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
     }
     // Only a work unit writes its shares: in one process they would be gigabytes of pointmap-sized
     // files for work that is quick to redo.
-    if (keep[i].empty()) {
+    if (!has_map[i]) {
       if (only && !share_path.empty()) WriteShare(share_path, {});
       prog.Tick();
       continue;
     }
+    // The frame's confidence, edge and user masks, and its colours at the map's size.
+    cv::Mat user_mask, colours;
+    if (!opt.mask_dir.empty()) {
+      const std::string mp = opt.mask_dir + "/" + fs::path(f.name).stem().string() + ".png";
+      if (fs::exists(mp)) {
+        user_mask = cv::imread(mp, cv::IMREAD_GRAYSCALE);
+        if (user_mask.empty()) Fail(mp, "mask cannot be decoded", "give 8-bit PNG masks (0 = drop)");
+        cv::resize(user_mask, user_mask, f.points.size(), 0, 0, cv::INTER_NEAREST);
+      }
+    }
+    const cv::Mat keep = KeepMask(f, opt, user_mask);
+    if (i < int(frames.size()) && !frames[i].image.empty()) cv::resize(frames[i].image, colours, f.points.size(), 0, 0, cv::INTER_AREA);
     const auto nbs = neighbours(i);
     PointCloud& pc = per_frame[i];
     const int H = f.points.rows, W = f.points.cols;
@@ -177,7 +179,7 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
     const int stride = std::max(1, int(std::ceil(std::sqrt(double(H) * W / opt.max_points_per_frame))));
     for (int y = 0; y < H; y += stride)
       for (int x = 0; x < W; x += stride) {
-        if (!keep[i].at<uchar>(y, x)) continue;
+        if (!keep.at<uchar>(y, x)) continue;
         ++kept_conf;
         const cv::Vec3f p = f.points.at<cv::Vec3f>(y, x);
         const Eigen::Vector3d Xc(p[0], p[1], p[2]);
@@ -195,8 +197,8 @@ PointCloud FusePrediction(const std::vector<Frame>& frames, Prediction& pred, co
         const Eigen::Vector3f nc = PixelNormal(f.points, x, y);
         pc.normals.push_back((f.pose.R.cast<float>() * nc));
         pc.confidence.push_back(f.confidence.at<float>(y, x));
-        if (!colours[i].empty()) {
-          const cv::Vec3b c = colours[i].at<cv::Vec3b>(y, x);
+        if (!colours.empty()) {
+          const cv::Vec3b c = colours.at<cv::Vec3b>(y, x);
           pc.colors.push_back({c[0], c[1], c[2]});
         } else {
           pc.colors.push_back({160, 160, 160});

@@ -56,17 +56,31 @@ struct UnitResult {
   nlohmann::json report = nlohmann::json::object();
 };
 
+// Where a sub-workspace for frames idx stands. prediction.json is written last, so its presence
+// (with the same frame list) marks a finished unit; a unit the core could not solve says so in
+// failed.txt, and a resumed run does not try again.
+enum class UnitState { kTodo, kSolved, kUnsolved };
+UnitState StateOf(const std::string& dir, const std::vector<std::string>& names) {
+  if (ReadLines(dir + "/frames.txt") != names) return UnitState::kTodo;
+  if (fs::exists(dir + "/failed.txt")) return UnitState::kUnsolved;
+  if (fs::exists(dir + "/prediction.json")) return UnitState::kSolved;
+  return UnitState::kTodo;
+}
+
+std::vector<std::string> NamesOf(const std::vector<Frame>& frames, const std::vector<int>& idx) {
+  std::vector<std::string> out;
+  for (int i : idx) out.push_back(frames[i].name);
+  return out;
+}
+
 // One sub-workspace: the core's prediction for frames idx, computed once and left on disk (read
-// it with ReadPrediction). prediction.json is written last, so its presence (with the same frame
-// list) marks a finished unit.
+// it with ReadPrediction).
 UnitResult EnsureUnit(const std::string& dir, const std::vector<Frame>& all, const std::vector<int>& idx, ChunkUnitKind kind, const ChunkSolver& solve) {
-  std::vector<std::string> names;
-  for (int i : idx) names.push_back(all[i].name);
+  const std::vector<std::string> names = NamesOf(all, idx);
   UnitResult out;
-  const bool same_frames = ReadLines(dir + "/frames.txt") == names;
-  // A unit the core could not solve says so in failed.txt; a resumed run does not try again.
-  if (same_frames && fs::exists(dir + "/failed.txt")) throw UnitUnsolved(ReadFile(dir + "/failed.txt"));
-  if (same_frames && fs::exists(dir + "/prediction.json")) {
+  const UnitState state = StateOf(dir, names);
+  if (state == UnitState::kUnsolved) throw UnitUnsolved(ReadFile(dir + "/failed.txt"));
+  if (state == UnitState::kSolved) {
     out.reused = true;
     if (fs::exists(dir + "/report.json")) out.report = ReadJsonFile(dir + "/report.json");
     out.seconds = out.report.value("seconds_unit", 0.0);
@@ -110,12 +124,6 @@ std::vector<int> Range(int b, int e) {
   std::vector<int> v;
   for (int i = b; i < e; ++i) v.push_back(i);
   return v;
-}
-
-std::vector<std::string> NamesOf(const std::vector<Frame>& frames, const std::vector<int>& idx) {
-  std::vector<std::string> out;
-  for (int i : idx) out.push_back(frames[i].name);
-  return out;
 }
 
 nlohmann::json FitJson(const ChunkFit& f) {
@@ -162,15 +170,17 @@ ChunkLayout ResolveChunkLayout(const ChunkOptions& o, int n) {
   return l;
 }
 
-int ChunkCount(const ChunkOptions& opt, int n) {
+namespace {
+std::vector<ChunkRange> ChunksFor(const ChunkOptions& opt, int n) {
   const ChunkLayout lay = ResolveChunkLayout(opt, n);
-  return int(PlanChunks(n, lay.size, lay.overlap).size());
+  return PlanChunks(n, lay.size, lay.overlap);
 }
+}  // namespace
+
+int ChunkCount(const ChunkOptions& opt, int n) { return int(ChunksFor(opt, n).size()); }
 
 void SolveChunk(const std::vector<Frame>& frames, const ChunkOptions& opt, const ChunkSolver& solve, const ChunkedRunSetup& setup, int c) {
-  const int n = int(frames.size());
-  const ChunkLayout lay = ResolveChunkLayout(opt, n);
-  const std::vector<ChunkRange> chunks = PlanChunks(n, lay.size, lay.overlap);
+  const std::vector<ChunkRange> chunks = ChunksFor(opt, int(frames.size()));
   if (c < 0 || c >= int(chunks.size())) Fail("chunk unit " + std::to_string(c), "is not in the plan of " + std::to_string(chunks.size()) + " chunks", "re-plan the stage");
   fs::create_directories(setup.work_dir);
   try {
@@ -183,7 +193,7 @@ void SolveChunk(const std::vector<Frame>& frames, const ChunkOptions& opt, const
 nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& opt, const ChunkSolver& solve, const ChunkedRunSetup& setup) {
   const int n = int(frames.size());
   const ChunkLayout lay = ResolveChunkLayout(opt, n);
-  const std::vector<ChunkRange> chunks = PlanChunks(n, lay.size, lay.overlap);
+  const std::vector<ChunkRange> chunks = ChunksFor(opt, n);
   const int C = int(chunks.size());
   const bool with_scale = !setup.metric;
   fs::create_directories(setup.work_dir);
@@ -316,8 +326,7 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
     // and the decisions below still go one by one, in order); a guess that k's acceptance makes
     // wrong only costs the time of that worker.
     auto finished = [&](int k) {
-      const std::string dir = loop_dir(candidates[k]);
-      return fs::exists(dir + "/prediction.json") || fs::exists(dir + "/failed.txt");
+      return StateOf(loop_dir(candidates[k]), NamesOf(frames, loop_frames_of(ends_of(candidates[k])))) != UnitState::kTodo;
     };
     auto solve_ahead = [&](int k) {
       if (finished(k)) return;
@@ -343,14 +352,14 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
       Progress::ThrowIfInterrupted("the loop verification");
       nlohmann::json lj = {{"i", cand.i}, {"j", cand.j}, {"frame_i", frames[cand.i].name}, {"frame_j", frames[cand.j].name},
                            {"similarity", cand.similarity}, {"normalised_similarity", cand.normalised}};
-      const Ends e = ends_of(cand);
-      const int A = e.A, B = e.B;
-      const std::vector<int>& ei = e.ei;
-      const std::vector<int>& ej = e.ej;
+      const Ends ends = ends_of(cand);
+      const int A = ends.A, B = ends.B;
+      const std::vector<int>& ei = ends.ei;
+      const std::vector<int>& ej = ends.ej;
       const std::pair<int, int> chunk_pair{std::min(A, B), std::max(A, B)};
-      std::string reason = reason_to_skip(e);
+      std::string reason = reason_to_skip(ends);
       if (reason.empty() && opt.loop_min_inliers > 0) {
-        const int inliers = probe_inliers(k, e);
+        const int inliers = probe_inliers(k, ends);
         lj["two_view_inliers"] = inliers;
         if (inliers < opt.loop_min_inliers)
           reason = "the two frames share " + std::to_string(inliers) + " verified matches (< " + std::to_string(opt.loop_min_inliers) + ")";
@@ -361,7 +370,7 @@ nlohmann::json RunChunked(const std::vector<Frame>& frames, const ChunkOptions& 
         const std::string dir = loop_dir(cand);
         if (setup.workers > 1) solve_ahead(k);
         try {
-          rep["timing"]["loop_chunks"][Stem("loop", cand.i, cand.j)] = EnsureUnit(dir, frames, loop_frames_of(e), ChunkUnitKind::kLoop, solve).seconds;
+          rep["timing"]["loop_chunks"][Stem("loop", cand.i, cand.j)] = EnsureUnit(dir, frames, loop_frames_of(ends), ChunkUnitKind::kLoop, solve).seconds;
           L = ReadPrediction(dir);
         } catch (const UnitUnsolved& e) {
           // A loop chunk the core cannot solve is a rejected loop, not a failed run.
