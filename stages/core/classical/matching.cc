@@ -25,19 +25,39 @@ void Knn2(cv::flann::Index& index_b, const cv::Mat& a, cv::Mat& idx, cv::Mat& di
   index_b.knnSearch(a, idx, dist, 2, cv::flann::SearchParams(64));
 }
 
+// Matches a[r] - b[j] that pass the ratio test both ways and are each other's nearest
+// neighbour. The reverse search is needed only for the b rows that some a row picked as its
+// ratio-passing nearest neighbour (no other b row can end in a match), so only those are
+// queried: each FLANN query is independent of the others, so the matches are those of querying
+// every row of b, at a fraction of the second direction's cost.
 std::vector<std::pair<int, int>> MutualRatioMatches(cv::flann::Index& ia, cv::flann::Index& ib, const cv::Mat& da, const cv::Mat& db,
                                                     double ratio) {
   std::vector<std::pair<int, int>> out;
   if (da.rows < 2 || db.rows < 2) return out;
-  cv::Mat i_ab, d_ab, i_ba, d_ba;
+  cv::Mat i_ab, d_ab;
   Knn2(ib, da, i_ab, d_ab);
-  Knn2(ia, db, i_ba, d_ba);
   const double r2 = ratio * ratio;  // FLANN L2 returns squared distances
+  std::vector<int> picked(db.rows, -1);  // b row -> its row in the reverse query
+  std::vector<int> rows;
   for (int r = 0; r < da.rows; ++r) {
     const int j = i_ab.at<int>(r, 0);
     if (j < 0 || d_ab.at<float>(r, 0) > r2 * d_ab.at<float>(r, 1)) continue;
-    if (i_ba.at<int>(j, 0) != r) continue;
-    if (d_ba.at<float>(j, 0) > r2 * d_ba.at<float>(j, 1)) continue;
+    if (picked[j] < 0) {
+      picked[j] = int(rows.size());
+      rows.push_back(j);
+    }
+  }
+  if (rows.empty()) return out;
+  cv::Mat queries(int(rows.size()), db.cols, db.type());
+  for (size_t k = 0; k < rows.size(); ++k) db.row(rows[k]).copyTo(queries.row(int(k)));
+  cv::Mat i_ba, d_ba;
+  Knn2(ia, queries, i_ba, d_ba);
+  for (int r = 0; r < da.rows; ++r) {
+    const int j = i_ab.at<int>(r, 0);
+    if (j < 0 || d_ab.at<float>(r, 0) > r2 * d_ab.at<float>(r, 1)) continue;
+    const int q = picked[j];
+    if (i_ba.at<int>(q, 0) != r) continue;
+    if (d_ba.at<float>(q, 0) > r2 * d_ba.at<float>(q, 1)) continue;
     out.emplace_back(r, j);
   }
   return out;
