@@ -9,6 +9,10 @@
 #include "scene/lens.h"
 #include "scene/undistortion.h"
 #include "stages/core/classical/bundle_adjustment.h"
+#include "stages/core/classical/reprojection_cost.h"
+
+#include <ceres/autodiff_cost_function.h>
+#include <Eigen/Geometry>
 
 using namespace dage;
 
@@ -22,6 +26,15 @@ Intrinsics Lens(DistortionModel m, std::vector<double> params) {
   in.distortion_params = std::move(params);
   return in;
 }
+
+// The residual as automatic differentiation evaluates it.
+struct ReferenceResidual {
+  double u, v;
+  template <typename T>
+  bool operator()(const T* cam, const T* q, const T* t, const T* X, T* res) const {
+    return ReprojectionResidual(cam, q, t, X, u, v, res);
+  }
+};
 
 }  // namespace
 
@@ -169,4 +182,65 @@ TEST(Lens, BundleAdjustmentRecoversTheCoefficients) {
   // The undistorted keypoints follow the new coefficients.
   const Eigen::Vector2d kp = r.keypoints[1][0];
   EXPECT_LT((r.cameras[0].Project(Eigen::Vector3d(((r.undistorted[1][0] - Eigen::Vector2d(320, 240)) / 500).homogeneous())) - kp).norm(), 1e-6);
+}
+
+// The bundle adjustment's hand-written derivatives against Ceres' automatic differentiation of
+// the same residual, for every camera mode, with and without a lens, at unnormalised quaternions
+// too (QuaternionRotatePoint normalises, so its derivative has a radial part).
+TEST(Lens, ReprojectionCostDerivativesMatchAutomaticDifferentiation) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> U(-1, 1);
+  double worst = 0, worst_residual = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const bool lens = trial % 2 == 1;
+    CameraParams cam = {500 + 100 * U(rng), 320 + 10 * U(rng), 240 + 10 * U(rng), 0, 0, 0, 0};
+    if (lens) cam = {cam[0], cam[1], cam[2], 0.2 * U(rng), 0.05 * U(rng), 0.002 * U(rng), 0.002 * U(rng)};
+    const double scale = trial % 3 == 0 ? 1.0 + 0.3 * U(rng) : 1.0;
+    Eigen::Quaterniond qe(Eigen::AngleAxisd(U(rng), Eigen::Vector3d(U(rng), U(rng), U(rng)).normalized()));
+    double q[4] = {scale * qe.w(), scale * qe.x(), scale * qe.y(), scale * qe.z()};
+    double t[3] = {0.3 * U(rng), 0.3 * U(rng), 0.3 * U(rng)};
+    // A point in front of the camera: X = R^T (p - t) for p at depth 2 to 6.
+    const Eigen::Vector3d pc(0.8 * U(rng), 0.6 * U(rng), 4 + 2 * U(rng));
+    const Eigen::Vector3d Xw = qe.conjugate() * (pc - Eigen::Vector3d(t[0], t[1], t[2]));
+    double X[3] = {Xw.x(), Xw.y(), Xw.z()};
+    const double u = 300 + 50 * U(rng), v = 250 + 50 * U(rng);
+
+    ceres::AutoDiffCostFunction<ReferenceResidual, 2, kCameraParams, 4, 3, 3> reference(new ReferenceResidual{u, v});
+    double ref_res[2], ref_j[4][2 * kCameraParams];
+    double* ref_jac[4] = {ref_j[0], ref_j[1], ref_j[2], ref_j[3]};
+    const double* ref_params[4] = {cam.data(), q, t, X};
+    ASSERT_TRUE(reference.Evaluate(ref_params, ref_res, ref_jac));
+
+    // The reference's Jacobians as the cost's blocks: camera, pose (q then t), point.
+    auto want = [&](int block, int r, int c) {
+      if (block == 0) return ref_j[0][r * kCameraParams + c];
+      if (block == 1) return c < 4 ? ref_j[1][r * 4 + c] : ref_j[2][r * 3 + c - 4];
+      return ref_j[3][r * 3 + c];
+    };
+    double pose[7] = {q[0], q[1], q[2], q[3], t[0], t[1], t[2]};
+    for (auto mode : {ReprojectionCost::Camera::kFree, ReprojectionCost::Camera::kFocalOnly, ReprojectionCost::Camera::kHeld}) {
+      ReprojectionCost cost(u, v, mode, cam);
+      std::vector<const double*> params;
+      std::vector<int> blocks, cols;
+      double f = cam[0];
+      if (mode == ReprojectionCost::Camera::kFree) params.push_back(cam.data()), blocks.push_back(0), cols.push_back(kCameraParams);
+      if (mode == ReprojectionCost::Camera::kFocalOnly) params.push_back(&f), blocks.push_back(0), cols.push_back(1);
+      params.insert(params.end(), {pose, X});
+      blocks.insert(blocks.end(), {1, 2});
+      cols.insert(cols.end(), {7, 3});
+      double res[2], j[3][2 * kCameraParams];
+      double* jac[3] = {j[0], j[1], j[2]};
+      ASSERT_TRUE(cost.Evaluate(params.data(), res, jac));
+      // The same expressions (dual numbers divide through a reciprocal: last-bit differences).
+      worst_residual = std::max({worst_residual, std::abs(res[0] - ref_res[0]), std::abs(res[1] - ref_res[1])});
+      for (size_t k = 0; k < blocks.size(); ++k)
+        for (int r = 0; r < 2; ++r)
+          for (int c = 0; c < cols[k]; ++c) {
+            const double w = want(blocks[k], r, c), got = j[k][r * cols[k] + c];
+            worst = std::max(worst, std::abs(got - w) / (1.0 + std::abs(w)));
+          }
+    }
+  }
+  EXPECT_LT(worst, 1e-9) << "largest relative difference of a derivative";
+  EXPECT_LT(worst_residual, 1e-10) << "largest difference of a residual [px]";
 }

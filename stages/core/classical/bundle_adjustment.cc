@@ -1,63 +1,18 @@
 #include "stages/core/classical/bundle_adjustment.h"
 
 #include <ceres/ceres.h>
+#include <ceres/product_manifold.h>
 #include <ceres/rotation.h>
+#include <spdlog/spdlog.h>
 
 #include <array>
 #include <cmath>
 #include <memory>
 
+#include "stages/core/classical/reprojection_cost.h"
+
 namespace dage {
 namespace {
-
-constexpr int kCameraParams = 7;  // f, cx, cy, k1, k2, p1, p2
-
-struct ReprojectionCost {
-  ReprojectionCost(double u, double v) : u(u), v(v) {}
-  template <typename T>
-  bool operator()(const T* cam, const T* q, const T* t, const T* X, T* res) const {
-    T p[3];
-    ceres::QuaternionRotatePoint(q, X, p);  // q stored w, x, y, z
-    p[0] += t[0]; p[1] += t[1]; p[2] += t[2];
-    // cam: f, cx, cy, k1, k2, p1, p2. The pinhole projection plus the lens' displacement: with
-    // no lens the displacement and its derivatives are exact zeros, so the residuals are bit for
-    // bit those of the pinhole model (results do not move for cameras without a lens).
-    const T xn = p[0] / p[2], yn = p[1] / p[2];
-    T xd, yd;
-    DistortNormalized(cam + 3, xn, yn, &xd, &yd);
-    res[0] = cam[0] * p[0] / p[2] + cam[1] - T(u) + cam[0] * (xd - xn);
-    res[1] = cam[0] * p[1] / p[2] + cam[2] - T(v) + cam[0] * (yd - yn);
-    return true;
-  }
-  double u, v;
-};
-
-// The same residual with the camera's held intrinsics as constants of the functor, so automatic
-// differentiation carries only the free parameters' derivatives (most of a bundle adjustment's
-// time): with the whole camera held (given cameras, or nothing of it refined) 10 instead of 17;
-// with only the focal refined (the incremental mapper's adjustments before the lens and the
-// principal point are freed), the focal as a one-value block, 11. Same arithmetic as
-// ReprojectionCost.
-struct HeldCameraReprojectionCost {
-  HeldCameraReprojectionCost(double u, double v, const std::array<double, kCameraParams>& cam) : u(u), v(v), cam(cam) {}
-  template <typename T>
-  bool operator()(const T* q, const T* t, const T* X, T* res) const {
-    return Residual(T(cam[0]), q, t, X, res);
-  }
-  template <typename T>
-  bool operator()(const T* f, const T* q, const T* t, const T* X, T* res) const {
-    return Residual(f[0], q, t, X, res);
-  }
-  template <typename T>
-  bool Residual(const T& f, const T* q, const T* t, const T* X, T* res) const {
-    T c[kCameraParams];
-    c[0] = f;
-    for (int k = 1; k < kCameraParams; ++k) c[k] = T(cam[k]);
-    return ReprojectionCost(u, v)(c, q, t, X, res);
-  }
-  double u, v;
-  std::array<double, kCameraParams> cam;
-};
 
 // (cx, cy) - (cx0, cy0) in units of sigma: a principal point the observations do not pin down
 // (a ring of cameras at one height trades cy for a common tilt) stays where it started.
@@ -94,13 +49,13 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   BundleReport rep;
   rep.initial_rmse_px = Rmse(r, nullptr);
   const int ni = int(r.images.size());
-  std::vector<std::array<double, 4>> qs(ni);
-  std::vector<std::array<double, 3>> ts(ni);
+  // One parameter block per pose, quaternion (w, x, y, z) then translation: one block instead of
+  // two halves the Schur complement's cell updates per observation.
+  std::vector<std::array<double, 7>> poses(ni);
   std::vector<std::array<double, kCameraParams>> cams(r.cameras.size());
   for (int i = 0; i < ni; ++i) {
     const auto& q = r.images[i].q;
-    qs[i] = {q.w(), q.x(), q.y(), q.z()};
-    ts[i] = {r.images[i].t.x(), r.images[i].t.y(), r.images[i].t.z()};
+    poses[i] = {q.w(), q.x(), q.y(), q.z(), r.images[i].t.x(), r.images[i].t.y(), r.images[i].t.z()};
   }
   for (size_t c = 0; c < cams.size(); ++c) {
     const SfmCamera& k = r.cameras[c];
@@ -116,7 +71,7 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   ceres::Problem problem(po);
   ceres::HuberLoss loss(opt.huber_px);
-  ceres::QuaternionManifold qman;
+  ceres::ProductManifold<ceres::QuaternionManifold, ceres::EuclideanManifold<3>> pose_manifold;
   // Per camera, the parameters held: those not refined and the lens terms its model lacks.
   std::vector<std::vector<int>> held(cams.size());
   for (size_t c = 0; c < cams.size(); ++c) {
@@ -138,16 +93,18 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
     for (const auto& o : tr.observations) {
       const Eigen::Vector2d& p = r.keypoints[o.frame][o.keypoint];
       const int c = r.images[o.frame].camera;
+      // The camera as parameters when any of it is refined; the focal alone as a one-value
+      // block (the incremental mapper's adjustments before the lens and the principal point
+      // are freed); else constants of the cost.
       if (camera_fixed(c)) {
-        auto* cost = new ceres::AutoDiffCostFunction<HeldCameraReprojectionCost, 2, 4, 3, 3>(new HeldCameraReprojectionCost(p.x(), p.y(), cams[c]));
-        problem.AddResidualBlock(cost, &loss, qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
+        problem.AddResidualBlock(new ReprojectionCost(p.x(), p.y(), ReprojectionCost::Camera::kHeld, cams[c]), &loss, poses[o.frame].data(),
+                                 tr.X.data());
       } else if (focal_only(c)) {
-        // The block is the camera's first value: the focal.
-        auto* cost = new ceres::AutoDiffCostFunction<HeldCameraReprojectionCost, 2, 1, 4, 3, 3>(new HeldCameraReprojectionCost(p.x(), p.y(), cams[c]));
-        problem.AddResidualBlock(cost, &loss, cams[c].data(), qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
+        problem.AddResidualBlock(new ReprojectionCost(p.x(), p.y(), ReprojectionCost::Camera::kFocalOnly, cams[c]), &loss, cams[c].data(),
+                                 poses[o.frame].data(), tr.X.data());
       } else {
-        auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, kCameraParams, 4, 3, 3>(new ReprojectionCost(p.x(), p.y()));
-        problem.AddResidualBlock(cost, &loss, cams[c].data(), qs[o.frame].data(), ts[o.frame].data(), tr.X.data());
+        problem.AddResidualBlock(new ReprojectionCost(p.x(), p.y(), ReprojectionCost::Camera::kFree, cams[c]), &loss, cams[c].data(),
+                                 poses[o.frame].data(), tr.X.data());
       }
       used_img[o.frame] = 1;
       used_cam[c] = 1;
@@ -155,14 +112,36 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
     }
   }
   if (rep.residuals == 0) return rep;
+  // The scale gauge: with one pose held, the model can still grow or shrink about that camera,
+  // a direction the observations do not see. Left free, the solver creeps along it for dozens
+  // of tiny successful steps before its tolerances stop it; as COLMAP does, one translation
+  // coordinate of a second camera is held: of the camera farthest from the held one, the
+  // coordinate the scale moves most (best conditioned).
+  int scale_image = -1, scale_coordinate = 0;
+  if (opt.hold_scale && !opt.fix_poses && opt.variable_images.empty() && fixed >= 0 && used_img[fixed]) {
+    const Eigen::Vector3d c0 = r.images[fixed].Centre();
+    double farthest = 0;
+    for (int i = 0; i < ni; ++i) {
+      if (!used_img[i] || i == fixed) continue;
+      const double d = (r.images[i].Centre() - c0).norm();
+      if (d > farthest) farthest = d, scale_image = i;
+    }
+    if (scale_image >= 0) {
+      // t = -R C: scaling the centres about c0 moves t along -R (C - c0).
+      const Eigen::Vector3d dt = r.images[scale_image].q * (r.images[scale_image].Centre() - c0);
+      dt.cwiseAbs().maxCoeff(&scale_coordinate);
+    }
+  }
+  ceres::ProductManifold<ceres::QuaternionManifold, ceres::SubsetManifold> scale_pose_manifold(ceres::QuaternionManifold(),
+                                                                                              ceres::SubsetManifold(3, {scale_coordinate}));
   for (int i = 0; i < ni; ++i) {
     if (!used_img[i]) continue;
-    problem.SetManifold(qs[i].data(), &qman);
+    if (i == scale_image)
+      problem.SetManifold(poses[i].data(), &scale_pose_manifold);
+    else
+      problem.SetManifold(poses[i].data(), &pose_manifold);
     const bool variable = !opt.fix_poses && (opt.variable_images.empty() || opt.variable_images.count(i)) && i != fixed;
-    if (!variable) {
-      problem.SetParameterBlockConstant(qs[i].data());
-      problem.SetParameterBlockConstant(ts[i].data());
-    }
+    if (!variable) problem.SetParameterBlockConstant(poses[i].data());
   }
   for (size_t c = 0; c < cams.size(); ++c) {
     // A held camera is not a parameter block of the problem at all (see HeldCameraReprojectionCost).
@@ -189,8 +168,9 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
   for (int i = 0; i < ni; ++i) {
-    r.images[i].q = Eigen::Quaterniond(qs[i][0], qs[i][1], qs[i][2], qs[i][3]).normalized();
-    r.images[i].t = {ts[i][0], ts[i][1], ts[i][2]};
+    const auto& pose = poses[i];
+    r.images[i].q = Eigen::Quaterniond(pose[0], pose[1], pose[2], pose[3]).normalized();
+    r.images[i].t = {pose[4], pose[5], pose[6]};
   }
   for (size_t c = 0; c < cams.size(); ++c) {
     r.cameras[c].f = cams[c][0];
@@ -200,6 +180,9 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   }
   r.UpdateUndistorted();
   rep.final_rmse_px = Rmse(r, nullptr);
+  spdlog::debug("bundle: {} residuals, {} iterations ({} successful, {}), {:.2f} s, RMSE {:.4f} -> {:.4f} px", rep.residuals,
+                summary.iterations.size(), summary.num_successful_steps, ceres::TerminationTypeToString(summary.termination_type),
+                summary.total_time_in_seconds, rep.initial_rmse_px, rep.final_rmse_px);
   return rep;
 }
 

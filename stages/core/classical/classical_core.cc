@@ -229,7 +229,7 @@ Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalO
       for (auto& e : extra) all.push_back(std::move(e));
       try {
         MapperReport mrep2;
-        SfmReconstruction rec2 = RunIncrementalMapper(feats, all, cams, cam_of, mo, names, &mrep2);
+        SfmReconstruction rec2 = ExtendModel(feats, all, rec, cam_of, mo, names, &mrep2);
         const ModelCheck check2 = CheckModel(rec2, mo, names);
         const bool better = mrep2.registered >= mrep.registered && check2.ok && mrep2.final_rmse_px <= 1.5 * mrep.final_rmse_px + 0.1;
         spdlog::info("classical: model-guided second pass: {} frames, {} points, RMSE {:.3f} px ({} first pass: {} frames, {} points, {:.3f} px)",

@@ -415,6 +415,26 @@ void IncrementalMapper::InitializeFromBestPair(const std::vector<char>& covered)
   FilterObservations(r_, opt_);
 }
 
+void IncrementalMapper::InitializeFromModel(const SfmReconstruction& model) {
+  r_.cameras = model.cameras;
+  bool lens = false;
+  for (const auto& c : r_.cameras) lens |= c.HasLens();
+  // A lens the model dropped stays dropped; one it kept is refined on.
+  lens_held_ = !lens;
+  bundle_.fixed_image = -1;
+  for (int i = 0; i < n_; ++i) {
+    r_.images[i].q = model.images[i].q;
+    r_.images[i].t = model.images[i].t;
+    r_.images[i].registered = model.images[i].registered;
+    if (r_.images[i].registered && bundle_.fixed_image < 0) bundle_.fixed_image = i;
+  }
+  r_.UpdateUndistorted();
+  Retriangulate(r_, opt_);
+  BundleAdjust(r_, Bundle());
+  FilterObservations(r_, opt_);
+  Retriangulate(r_, opt_);
+}
+
 std::vector<int> IncrementalMapper::NextImages() const {
   // Next best images: the most 2D-3D correspondences first.
   std::vector<std::pair<int, int>> cand;
@@ -634,14 +654,11 @@ MapperReport IncrementalMapper::Report(const BundleReport& final_bundle) const {
 
 namespace {
 
-// One incremental reconstruction from the best initial pair outside `covered`.
-SfmReconstruction GrowModel(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs, const std::vector<SfmCamera>& cameras,
-                            const std::vector<int>& camera_of_image, const MapperOptions& opt, const std::vector<std::string>& names,
-                            const std::vector<char>& covered, MapperReport* report) {
-  IncrementalMapper mapper(feats, pairs, cameras, camera_of_image, opt, names);
-  mapper.InitializeFromBestPair(covered);
-  Progress prog("sfm", int(feats.size()));
-  prog.Tick(2);
+// Registers images one by one (the next best by PnP, else a relative-pose rescue) until none
+// is left that can be, then the final adjustment.
+void GrowUntilDone(IncrementalMapper& mapper, int images, MapperReport* report) {
+  Progress prog("sfm", images);
+  prog.Tick(mapper.Reconstruction().NumRegistered());
   while (true) {
     Progress::ThrowIfInterrupted("structure from motion");
     const std::vector<int> next = mapper.NextImages();
@@ -666,6 +683,15 @@ SfmReconstruction GrowModel(const std::vector<ImageFeatures>& feats, const std::
   prog.Done();
   const BundleReport final_rep = mapper.FinalAdjust();
   *report = mapper.Report(final_rep);
+}
+
+// One incremental reconstruction from the best initial pair outside `covered`.
+SfmReconstruction GrowModel(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs, const std::vector<SfmCamera>& cameras,
+                            const std::vector<int>& camera_of_image, const MapperOptions& opt, const std::vector<std::string>& names,
+                            const std::vector<char>& covered, MapperReport* report) {
+  IncrementalMapper mapper(feats, pairs, cameras, camera_of_image, opt, names);
+  mapper.InitializeFromBestPair(covered);
+  GrowUntilDone(mapper, int(feats.size()), report);
   return mapper.TakeReconstruction();
 }
 
@@ -707,6 +733,17 @@ SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, 
   }
   if (report) *report = best_report;
   return best;
+}
+
+SfmReconstruction ExtendModel(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs, const SfmReconstruction& model,
+                              const std::vector<int>& camera_of_image, const MapperOptions& opt, const std::vector<std::string>& names,
+                              MapperReport* report) {
+  IncrementalMapper mapper(feats, pairs, model.cameras, camera_of_image, opt, names);
+  mapper.InitializeFromModel(model);
+  MapperReport rep;
+  GrowUntilDone(mapper, int(feats.size()), &rep);
+  if (report) *report = rep;
+  return mapper.TakeReconstruction();
 }
 
 SfmReconstruction TriangulateWithKnownPoses(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,

@@ -38,6 +38,10 @@ class IncrementalMapper {
   // Two-view model from the best-connected pair with enough parallax (throws when none has);
   // pairs with both images marked in `covered` (an earlier model's) are passed over.
   void InitializeFromBestPair(const std::vector<char>& covered = {});
+  // Starts from an earlier model of the same images instead of an initial pair: its poses,
+  // registrations and intrinsics, the points triangulated anew from this mapper's tracks (more
+  // pairs than the model was made from), then a global adjustment.
+  void InitializeFromModel(const SfmReconstruction& model);
   // Unregistered images with enough 2D-3D correspondences, most first.
   std::vector<int> NextImages() const;
   // PnP RANSAC + refinement; false (and one more failure counted) when it does not hold.
@@ -74,6 +78,14 @@ class IncrementalMapper {
 SfmReconstruction RunIncrementalMapper(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs,
                                        const std::vector<SfmCamera>& cameras, const std::vector<int>& camera_of_image,
                                        const MapperOptions& opt, const std::vector<std::string>& names, MapperReport* report);
+
+// An earlier model continued with more verified pairs (a superset of its own), as COLMAP's
+// point_triangulator and bundle_adjuster continue a model: its registrations kept, points
+// triangulated from the longer tracks, images it lacks registered where they now can be, the
+// final adjustment. The incremental decisions that made the model are not taken again.
+SfmReconstruction ExtendModel(const std::vector<ImageFeatures>& feats, const std::vector<VerifiedPair>& pairs, const SfmReconstruction& model,
+                              const std::vector<int>& camera_of_image, const MapperOptions& opt, const std::vector<std::string>& names,
+                              MapperReport* report);
 
 // COLMAP's point_triangulator: with every pose known (camera-to-world, per image) and the
 // intrinsics fixed, tracks are triangulated, the points alone adjusted, filtered and
