@@ -35,7 +35,7 @@ class CoreStage : public Stage {
  public:
   explicit CoreStage(CoreOptions& o) : o_(o) {}
   std::string Name() const override { return "core"; }
-  int AlgorithmVersion() const override { return 6; }  // 2: adaptive SIFT, guided matching, retries; 3: principal-point prior; 4: model-guided matching; 5: dense pass from the sparse model as written to disk; 6: a chunked run's timings in timing.json, not report.json
+  int AlgorithmVersion() const override { return 7; }  // 2: adaptive SIFT, guided matching, retries; 3: principal-point prior; 4: model-guided matching; 5: dense pass from the sparse model as written to disk; 6: a chunked run's timings in timing.json, not report.json; 7: bundle adjustment with hand-written derivatives and a held scale gauge, the model-guided pass continuing the first model
   std::vector<OptionSection> Options() override {
     return {MakeSection("Core", "core", o_),
             MakeSection("Features", "core", o_.classical.features),

@@ -12,7 +12,7 @@ class RefineStage : public Stage {
  public:
   explicit RefineStage(RefineOptions& o) : o_(o) {}
   std::string Name() const override { return "refine"; }
-  int AlgorithmVersion() const override { return 1; }
+  int AlgorithmVersion() const override { return 2; }  // 2: bundle adjustment with hand-written derivatives and a held scale gauge
   std::vector<OptionSection> Options() override { return {MakeSection("Refine", "refine", o_)}; }
   bool Enabled() const override { return o_.enabled; }
   void Run(const StageContext& ctx) override {
