@@ -161,7 +161,7 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   if (opt.fix_poses && !opt.refine_focal && !opt.refine_principal_point && !opt.refine_lens) so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
   so.max_num_iterations = opt.max_iterations;
   so.num_threads = opt.num_threads;
-  so.function_tolerance = 1e-7;
+  so.function_tolerance = opt.function_tolerance;
   so.gradient_tolerance = 1e-10;
   so.parameter_tolerance = 1e-9;
   so.logging_type = ceres::SILENT;

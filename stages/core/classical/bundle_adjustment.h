@@ -10,6 +10,7 @@ namespace dage {
 
 struct BundleOptions {
   int max_iterations = 50;
+  double function_tolerance = 1e-6;   // an adjustment ends when an iteration lowers the cost by less than this share (Ceres' default)
   double huber_px = 1.0;              // Huber loss scale, pixels
   bool refine_focal = true;
   bool refine_principal_point = false;

@@ -167,6 +167,7 @@ int Retriangulate(SfmReconstruction& r, const MapperOptions& opt) {
 BundleOptions MakeBundleOptions(const MapperOptions& opt, int iterations) {
   BundleOptions b;
   b.max_iterations = iterations;
+  b.function_tolerance = opt.ba_function_tolerance;
   b.huber_px = opt.huber_px;
   b.refine_focal = opt.refine_focal;
   // One thread: multi-threaded Ceres reduces the cost in a run-dependent order, so results differ

@@ -76,6 +76,7 @@ struct MapperOptions {
   int min_pnp_inliers = 20;
   double pnp_error_px = 6.0;
   int ba_max_iterations = 50;
+  double ba_function_tolerance = 1e-6;
   double huber_px = 1.0;
   bool refine_focal = true;
   bool refine_principal_point = true;
@@ -101,6 +102,7 @@ struct MapperOptions {
     DAGE_OPTION(min_pnp_inliers, "count", "2D-3D inliers needed to register an image");
     DAGE_OPTION(pnp_error_px, "px", "PnP RANSAC threshold");
     DAGE_OPTION(ba_max_iterations, "count", "Ceres iterations per global bundle adjustment");
+    DAGE_OPTION(ba_function_tolerance, "fraction", "A bundle adjustment ends when an iteration lowers the cost by less than this share (with a Huber loss the last steps keep succeeding at a tiny gain)");
     DAGE_OPTION(huber_px, "px", "Huber loss scale");
     DAGE_OPTION(refine_focal, "", "Refine the shared focal (off when intrinsics are given)");
     DAGE_OPTION(refine_lens, "", "Refine the lens coefficients of the camera model (off when intrinsics are given)");
