@@ -113,12 +113,12 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
   }
   if (rep.residuals == 0) return rep;
   // The scale gauge: with one pose held, the model can still grow or shrink about that camera,
-  // a direction the observations do not see. Left free, the solver creeps along it for dozens
-  // of tiny successful steps before its tolerances stop it; as COLMAP does, one translation
-  // coordinate of a second camera is held: of the camera farthest from the held one, the
-  // coordinate the scale moves most (best conditioned).
+  // a direction the observations do not see, so a global adjustment would leave the scale to
+  // wherever its steps drift (a metric model in the refine stage included). As COLMAP does, one
+  // translation coordinate of a second camera is held: of the camera farthest from the held
+  // one, the coordinate the scale moves most (best conditioned).
   int scale_image = -1, scale_coordinate = 0;
-  if (opt.hold_scale && !opt.fix_poses && opt.variable_images.empty() && fixed >= 0 && used_img[fixed]) {
+  if (!opt.fix_poses && opt.variable_images.empty() && fixed >= 0 && used_img[fixed]) {
     const Eigen::Vector3d c0 = r.images[fixed].Centre();
     double farthest = 0;
     for (int i = 0; i < ni; ++i) {
@@ -144,7 +144,7 @@ BundleReport BundleAdjust(SfmReconstruction& r, const BundleOptions& opt) {
     if (!variable) problem.SetParameterBlockConstant(poses[i].data());
   }
   for (size_t c = 0; c < cams.size(); ++c) {
-    // A held camera is not a parameter block of the problem at all (see HeldCameraReprojectionCost).
+    // A held camera is not a parameter block of the problem at all (ReprojectionCost::Camera::kHeld).
     if (!used_cam[c] || camera_fixed(int(c))) continue;
     if (!held[c].empty() && !focal_only(int(c))) {
       camera_manifolds.push_back(std::make_unique<ceres::SubsetManifold>(kCameraParams, held[c]));

@@ -19,7 +19,6 @@ struct BundleOptions {
   int fixed_image = -1;               // pose held constant (gauge); -1: the first registered
   std::set<int> variable_images;      // non-empty: only these poses move (local BA)
   bool fix_poses = false;             // every pose held (known poses: only the points move)
-  bool hold_scale = true;             // global adjustment: one translation coordinate of a second camera held (the scale gauge)
   int num_threads = 2;
 };
 

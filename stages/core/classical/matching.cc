@@ -37,11 +37,13 @@ std::vector<std::pair<int, int>> MutualRatioMatches(cv::flann::Index& ia, cv::fl
   cv::Mat i_ab, d_ab;
   Knn2(ib, da, i_ab, d_ab);
   const double r2 = ratio * ratio;  // FLANN L2 returns squared distances
-  std::vector<int> picked(db.rows, -1);  // b row -> its row in the reverse query
+  std::vector<std::pair<int, int>> forward;  // (a row, b row) passing the ratio test a -> b
+  std::vector<int> picked(db.rows, -1);      // b row -> its row in the reverse query
   std::vector<int> rows;
   for (int r = 0; r < da.rows; ++r) {
     const int j = i_ab.at<int>(r, 0);
     if (j < 0 || d_ab.at<float>(r, 0) > r2 * d_ab.at<float>(r, 1)) continue;
+    forward.emplace_back(r, j);
     if (picked[j] < 0) {
       picked[j] = int(rows.size());
       rows.push_back(j);
@@ -52,9 +54,7 @@ std::vector<std::pair<int, int>> MutualRatioMatches(cv::flann::Index& ia, cv::fl
   for (size_t k = 0; k < rows.size(); ++k) db.row(rows[k]).copyTo(queries.row(int(k)));
   cv::Mat i_ba, d_ba;
   Knn2(ia, queries, i_ba, d_ba);
-  for (int r = 0; r < da.rows; ++r) {
-    const int j = i_ab.at<int>(r, 0);
-    if (j < 0 || d_ab.at<float>(r, 0) > r2 * d_ab.at<float>(r, 1)) continue;
+  for (const auto& [r, j] : forward) {
     const int q = picked[j];
     if (i_ba.at<int>(q, 0) != r) continue;
     if (d_ba.at<float>(q, 0) > r2 * d_ba.at<float>(q, 1)) continue;

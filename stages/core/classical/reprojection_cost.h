@@ -6,8 +6,8 @@
 // automatic differentiation would evaluate), and ReprojectionCost, a Ceres cost function with
 // hand-written derivatives. Automatic differentiation carried 17 dual numbers through every
 // operation and was the largest share of a bundle adjustment's time; the derivatives below are
-// a few dozen multiplications. The residual values come from ReprojectionResidual itself on
-// plain doubles; tests check the derivatives against automatic differentiation.
+// a few dozen multiplications. The residual values come from the same templated code on plain
+// doubles; tests check the derivatives against automatic differentiation.
 #pragma once
 #include <ceres/cost_function.h>
 #include <ceres/rotation.h>
@@ -21,11 +21,9 @@ namespace dage {
 constexpr int kCameraParams = 7;  // f, cx, cy, k1, k2, p1, p2
 using CameraParams = std::array<double, kCameraParams>;
 
+// The residual of camera point p (camera coordinates) against the keypoint (u, v).
 template <typename T>
-bool ReprojectionResidual(const T* cam, const T* q, const T* t, const T* X, double u, double v, T* res) {
-  T p[3];
-  ceres::QuaternionRotatePoint(q, X, p);  // q stored w, x, y, z
-  p[0] += t[0]; p[1] += t[1]; p[2] += t[2];
+void CameraPointResidual(const T* cam, const T* p, double u, double v, T* res) {
   // The pinhole projection plus the lens' displacement: with no lens the displacement is an
   // exact zero, so the residuals are bit for bit those of the pinhole model (results do not
   // move for cameras without a lens).
@@ -34,6 +32,14 @@ bool ReprojectionResidual(const T* cam, const T* q, const T* t, const T* X, doub
   DistortNormalized(cam + 3, xn, yn, &xd, &yd);
   res[0] = cam[0] * p[0] / p[2] + cam[1] - T(u) + cam[0] * (xd - xn);
   res[1] = cam[0] * p[1] / p[2] + cam[2] - T(v) + cam[0] * (yd - yn);
+}
+
+template <typename T>
+bool ReprojectionResidual(const T* cam, const T* q, const T* t, const T* X, double u, double v, T* res) {
+  T p[3];
+  ceres::QuaternionRotatePoint(q, X, p);  // q stored w, x, y, z
+  p[0] += t[0]; p[1] += t[1]; p[2] += t[2];
+  CameraPointResidual(cam, p, u, v, res);
   return true;
 }
 
@@ -61,13 +67,14 @@ class ReprojectionCost : public ceres::CostFunction {
     const double* q = params[b];
     const double* t = params[b] + 4;
     const double* X = params[b + 1];
-    ReprojectionResidual(c.data(), q, t, X, u_, v_, res);
-    if (!jacobians) return true;
-
-    // Camera point p = R X + t, R the rotation of q / |q| (QuaternionRotatePoint normalises).
+    // Camera point p = R X + t, R the rotation of q / |q| (QuaternionRotatePoint normalises):
+    // the arithmetic of ReprojectionResidual, with R X kept for the derivatives.
     double rx[3];
     ceres::QuaternionRotatePoint(q, X, rx);
     const double p[3] = {rx[0] + t[0], rx[1] + t[1], rx[2] + t[2]};
+    CameraPointResidual(c.data(), p, u_, v_, res);
+    if (!jacobians) return true;
+
     const double iz = 1.0 / p[2], x = p[0] * iz, y = p[1] * iz;
     // Lens: d(xd, yd) / d(x, y), symmetric, and d(xd, yd) / d(k1, k2, p1, p2).
     const double k1 = c[3], k2 = c[4], p1 = c[5], p2 = c[6];
@@ -81,9 +88,10 @@ class ReprojectionCost : public ceres::CostFunction {
     const double fz = f * iz;
     const double A[2][3] = {{fz * dxx, fz * dxy, -fz * (dxx * x + dxy * y)}, {fz * dxy, fz * dyy, -fz * (dxy * x + dyy * y)}};
 
+    // d res / d f: the distorted point (written as the residual's pinhole term plus the lens').
+    double xd = 0, yd = 0;
+    if (mode_ != Camera::kHeld && jacobians[0]) DistortNormalized(c.data() + 3, x, y, &xd, &yd);
     if (mode_ == Camera::kFree && jacobians[0]) {
-      double xd, yd;
-      DistortNormalized(c.data() + 3, x, y, &xd, &yd);
       double* J = jacobians[0];
       const double lens_x[4] = {x * r2, x * r2 * r2, 2.0 * xy, r2 + 2.0 * x2};
       const double lens_y[4] = {y * r2, y * r2 * r2, r2 + 2.0 * y2, 2.0 * xy};
@@ -95,8 +103,6 @@ class ReprojectionCost : public ceres::CostFunction {
       }
     }
     if (mode_ == Camera::kFocalOnly && jacobians[0]) {
-      double xd, yd;
-      DistortNormalized(c.data() + 3, x, y, &xd, &yd);
       jacobians[0][0] = x + (xd - x);
       jacobians[0][1] = y + (yd - y);
     }
