@@ -29,6 +29,12 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(Threads REQUIRED)
+# VLFeat (libvlfeat-dev) ships no CMake or pkg-config file.
+find_library(VLFEAT_LIBRARY vl)
+find_path(VLFEAT_INCLUDE_DIR vl/covdet.h)
+if(NOT DAGE_FUZZ AND (NOT VLFEAT_LIBRARY OR NOT VLFEAT_INCLUDE_DIR))
+  message(FATAL_ERROR "VLFeat not found: run ./setup.sh (installs libvlfeat-dev)")
+endif()
 if(DAGE_FUZZ)
   # A build of the readers alone, instrumented; nothing else of the project is built here.
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")

@@ -84,9 +84,10 @@ std::vector<cv::Mat> DepthMaps(const Prediction& p) {
 // Keypoint positions are unbiased: a feature at x in an image is at W-1-x in the image rotated
 // by 180 degrees, so the mean of x + x' - (W-1) over matched features is twice the systematic
 // offset (OpenCV's own is +0.25 px per axis). Checked at full size and through the downscale.
-double MeanKeypointBias(const cv::Mat& rgb, int max_image_size) {
+double MeanKeypointBias(const cv::Mat& rgb, int max_image_size, bool covariant = false) {
   FeatureOptions fo;
   fo.max_image_size = max_image_size;
+  fo.estimate_affine_shape = fo.domain_size_pooling = covariant;
   cv::Mat flipped;
   cv::flip(rgb, flipped, -1);
   const ImageFeatures a = ExtractFeatures(rgb, fo), b = ExtractFeatures(flipped, fo);
@@ -148,6 +149,14 @@ TEST(ClassicalMatching, RetrievalFindsOverlappingPairsInAShuffledCollection) {
 TEST(ClassicalFeatures, KeypointPositionsHaveNoSystematicOffset) {
   const auto& sc = test::CachedScene(640, 480, 6);
   const double full = MeanKeypointBias(sc.images[0], 4000), down = MeanKeypointBias(sc.images[0], 400);
+  EXPECT_LT(std::abs(full), 0.02) << "mean keypoint offset " << full << " px at full size";
+  EXPECT_LT(std::abs(down), 0.03) << "mean keypoint offset " << down << " px through a 0.625x downscale";
+}
+
+// The same for the affine-covariant extractor (VLFeat), whose pixel convention is its own.
+TEST(ClassicalFeatures, CovariantKeypointPositionsHaveNoSystematicOffset) {
+  const auto& sc = test::CachedScene(640, 480, 6);
+  const double full = MeanKeypointBias(sc.images[0], 4000, true), down = MeanKeypointBias(sc.images[0], 400, true);
   EXPECT_LT(std::abs(full), 0.02) << "mean keypoint offset " << full << " px at full size";
   EXPECT_LT(std::abs(down), 0.03) << "mean keypoint offset " << down << " px through a 0.625x downscale";
 }
@@ -458,12 +467,13 @@ TEST_P(ClassicalRobovision, RegistersTheRingWithRigIntrinsics) {
   for (const auto& pose : gt.poses) centroid += pose.t / double(gt.size());
   double radius = 0;
   for (const auto& pose : gt.poses) radius += (pose.t - centroid).norm() / double(gt.size());
-  std::printf("[ robovision ] %s: %d/12 registered, centre RMSE %.2f mm = %.2f %% of the ring radius (%.1f mm), rotation %.2f deg\n",
-              GetParam().c_str(), reg, 1000 * tm.ate_rmse, 100 * tm.ate_rmse / radius, 1000 * radius, tm.rotation_error_mean_deg);
+  std::printf("[ robovision ] %s: %d/12 registered, centre RMSE %.2f mm = %.2f %% of the ring radius (%.1f mm), rotation %.2f deg, %s features\n",
+              GetParam().c_str(), reg, 1000 * tm.ate_rmse, 100 * tm.ate_rmse / radius, 1000 * radius, tm.rotation_error_mean_deg,
+              rep.covariant_features ? "covariant" : "plain");
   RecordProperty("registered", reg);
   RecordProperty("centre_rmse_rel_radius", std::to_string(tm.ate_rmse / radius));
   EXPECT_GE(reg, 10);
-  EXPECT_LT(tm.ate_rmse, 0.03 * radius);
+  EXPECT_LT(tm.ate_rmse, 0.02 * radius);
 }
 
 // With the rig's poses given (--poses CAPTURE), the whole pipeline makes a dense cloud that is

@@ -138,7 +138,8 @@ nlohmann::json SparseReportJson(const ClassicalReport& r) {
           {"lens", r.lens},                     {"reprojection_rmse_px", r.reprojection_rmse_px},
           {"points", r.points},                 {"mean_track_length", r.mean_track_length},
           {"seconds_sparse", r.seconds_sparse}, {"features_per_image", r.features_per_image},
-          {"model_guided_pairs", r.model_guided_pairs}, {"sparse_units_reused", r.sparse_units_reused}};
+          {"model_guided_pairs", r.model_guided_pairs}, {"sparse_units_reused", r.sparse_units_reused},
+          {"covariant_features", r.covariant_features}};
 }
 
 void SparseReportFromJson(const nlohmann::json& j, const std::string& path, ClassicalReport* r) {
@@ -155,6 +156,7 @@ void SparseReportFromJson(const nlohmann::json& j, const std::string& path, Clas
     r->features_per_image = j.at("features_per_image").get<std::map<std::string, int>>();
     r->model_guided_pairs = j.at("model_guided_pairs");
     r->sparse_units_reused = j.at("sparse_units_reused");
+    r->covariant_features = j.at("covariant_features");
   } catch (const nlohmann::json::exception& e) {
     Fail(path, std::string("malformed sparse unit report (") + e.what() + ")", "delete the core stage's .work folder and re-run");
   }

@@ -216,7 +216,8 @@ class CoreStage : public Stage {
     return {{"core", "classical"}, {"registered", cr.registered}, {"unregistered", cr.unregistered}, {"focal_initial", cr.focal_initial},
             {"focal_final", cr.focal_final}, {"lens_k1_k2_p1_p2", cr.lens}, {"reprojection_rmse_px", cr.reprojection_rmse_px}, {"points", cr.points},
             {"mean_track_length", cr.mean_track_length}, {"features_per_image", cr.features_per_image}, {"intrinsics_given", cs.known.has_value()},
-            {"poses_given", !cs.poses.empty()}, {"model_guided_pairs", cr.model_guided_pairs}};
+            {"poses_given", !cs.poses.empty()}, {"model_guided_pairs", cr.model_guided_pairs},
+            {"features", cr.covariant_features ? "covariant DSP-SIFT" : "SIFT"}};
   }
   // How the run went rather than what it computed (see kStageTimingFile).
   static nlohmann::json ClassicalTimingJson(const ClassicalReport& cr) {

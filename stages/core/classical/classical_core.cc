@@ -6,10 +6,12 @@
 #include <chrono>
 #include <cmath>
 #include <array>
+#include <limits>
 #include <map>
 
 #include "base/progress.h"
 #include "base/error.h"
+#include "export/frames_io.h"
 #include "stages/core/classical/features.h"
 #include "stages/core/classical/incremental_mapper.h"
 #include "stages/core/classical/matching.h"
@@ -151,6 +153,43 @@ std::vector<VerifiedPair> ClassicalMatchingPlan::Match(const std::vector<ImageFe
   return MatchAndVerify(matching_features, some_pairs, K, focal_known, opt);
 }
 
+// Wide-baseline views of weak texture (a dozen views on a ring around a matte object) verify
+// only their immediate neighbours with plain SIFT: every track spans two views, and the model
+// can slide along the ring's shallow directions with almost no change in reprojection error.
+// Affine-adapted, domain-size-pooled descriptors still match views 40-60 deg apart, and more
+// keypoints (half the per-image budget rather than the texture target) give them more to match.
+// Only small exhaustive sets (where every pair is tried, so the counts compare like for like),
+// and only when the plain graph is about a chain of neighbours (fewer than 3 verified partners
+// per view by default): where views already link further, the covariant matches are not worth
+// their noise: on templeSparseRing (3.9 partners per view) they add 3 pairs and move the
+// cameras 1.5 -> 2.2 mm. The richer pair graph wins; a tie keeps the plain features.
+static bool RetryWithCovariantFeatures(const std::vector<Frame>& frames, const ClassicalOptions& opt, const ClassicalMatchingPlan& plan,
+                                std::vector<ImageFeatures>* feats, std::vector<VerifiedPair>* verified) {
+  const int n = int(frames.size());
+  const double degree = 2.0 * verified->size() / std::max(n, 1);
+  if (!opt.features.covariant_retry || !IsExhaustive(opt.matching, n) || degree >= opt.features.covariant_retry_below_degree) return false;
+  FeatureOptions fo = opt.features;
+  fo.estimate_affine_shape = fo.domain_size_pooling = true;
+  fo.min_features_per_megapixel = std::numeric_limits<double>::infinity();  // target: max_features / 2
+  std::vector<ImageFeatures> covariant(n);
+  {
+    Progress prog("covariant features", n);
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int i = 0; i < n; ++i) {
+      covariant[i] = ExtractFeatures(frames[i].image.empty() ? LoadFrameImage(frames[i]) : frames[i].image, fo);
+      prog.Tick();
+    }
+  }
+  std::vector<VerifiedPair> v = plan.Match(plan.MatchingFeatures(covariant), plan.pairs, opt.matching);
+  const bool better = v.size() > verified->size();
+  spdlog::info("classical: {:.1f} verified pairs per view; with affine-covariant DSP-SIFT {} of {} pairs verified ({})", degree, v.size(),
+               plan.pairs.size(), better ? "kept" : "plain SIFT kept");
+  if (!better) return false;
+  *feats = std::move(covariant);
+  *verified = std::move(v);
+  return true;
+}
+
 Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                               ClassicalReport* report, const std::vector<Pose>* known_poses, ClassicalSparseInputs* inputs) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -184,6 +223,8 @@ Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalO
   const auto t_feat = std::chrono::steady_clock::now();
   std::vector<VerifiedPair> verified = inputs ? std::move(inputs->verified) : plan.Match(plan.MatchingFeatures(feats), pairs_to_match, opt.matching);
   spdlog::info("classical: {} of {} pairs verified", verified.size(), pairs_to_match.size());
+  bool covariant = opt.features.estimate_affine_shape || opt.features.domain_size_pooling;
+  if (!covariant && !known_poses) covariant = RetryWithCovariantFeatures(frames, opt, plan, &feats, &verified);
   const double f_initial = cams[0].f;
   if (opt.self_calibrate && !focal_known && !per_frame_camera && !verified.empty()) {
     const double side = std::max(frames[0].width, frames[0].height);
@@ -298,6 +339,7 @@ Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalO
     report->seconds_sparse = std::chrono::duration<double>(t1 - t0).count();
     for (int i = 0; i < n; ++i) report->features_per_image[frames[i].name] = int(feats[i].keypoints.size());
     report->model_guided_pairs = model_guided_pairs;
+    report->covariant_features = covariant;
   }
   if (!mrep.unregistered.empty()) {
     std::string missing;

@@ -28,6 +28,7 @@ struct ClassicalReport {
   double seconds_sparse = 0, seconds_dense = 0;
   std::map<std::string, int> features_per_image;
   int model_guided_pairs = 0;          // pairs the model-guided pass added (0 when it did not run or was dropped)
+  bool covariant_features = false;     // the tracks come from affine-covariant DSP-SIFT (option or retry)
   int dense_units_reused = 0;          // per-frame PatchMatch maps read back from unit_dir
   int sparse_units_reused = 0;         // features and matching units read back (core stage's work folder)
 };

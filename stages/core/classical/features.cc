@@ -1,5 +1,7 @@
 #include "stages/core/classical/features.h"
 
+#include "stages/core/classical/covariant_features.h"
+
 #include <algorithm>
 #include <numeric>
 #include <opencv2/features2d.hpp>
@@ -15,6 +17,21 @@ ImageFeatures ExtractFeatures(const cv::Mat& rgb, const FeatureOptions& opt) {
   if (side > opt.max_image_size) {
     s = double(opt.max_image_size) / side;
     cv::resize(gray, gray, cv::Size(), s, s, cv::INTER_AREA);
+  }
+  if (opt.estimate_affine_shape || opt.domain_size_pooling) {
+    ImageFeatures f;
+    std::vector<Eigen::Vector2d> kps;
+    std::vector<float> sizes;
+    ExtractCovariantSift(gray, opt, &kps, &sizes, &f.descriptors, &f.contrast_threshold);
+    for (size_t k = 0; k < kps.size(); ++k) {
+      // VLFeat's frames use OpenCV's pixel convention; only the downscale is undone.
+      const double x = (kps[k].x() + 0.5) / s - 0.5, y = (kps[k].y() + 0.5) / s - 0.5;
+      f.keypoints.emplace_back(x, y);
+      f.scales.push_back(sizes[k] / float(s));
+      const int xi = std::clamp(int(std::lround(x)), 0, rgb.cols - 1), yi = std::clamp(int(std::lround(y)), 0, rgb.rows - 1);
+      f.colors.push_back(rgb.at<cv::Vec3b>(yi, xi));
+    }
+    return f;
   }
   // Ask for more than needed, then keep the strongest: OpenCV's nfeatures cut happens before
   // duplicate orientations are added.

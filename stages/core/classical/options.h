@@ -14,6 +14,13 @@ struct FeatureOptions {
   int max_image_size = 3200;
   double min_features_per_megapixel = 1500;
   double min_contrast_threshold = 0.0025;
+  bool estimate_affine_shape = false;
+  bool domain_size_pooling = false;
+  double dsp_min_scale = 1.0 / 6;
+  double dsp_max_scale = 3.0;
+  int dsp_num_scales = 10;
+  bool covariant_retry = true;
+  double covariant_retry_below_degree = 3.0;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(max_features, "count", "SIFT keypoints kept per image (strongest first)");
     DAGE_OPTION(contrast_threshold, "", "OpenCV SIFT contrast threshold (lower finds more on weak texture)");
@@ -21,6 +28,15 @@ struct FeatureOptions {
     DAGE_OPTION(min_contrast_threshold, "", "Adaptive detection: the contrast threshold is not lowered below this");
     DAGE_OPTION(edge_threshold, "", "OpenCV SIFT edge threshold");
     DAGE_OPTION(max_image_size, "px", "Images with a longer side are downscaled for extraction");
+    DAGE_OPTION(estimate_affine_shape, "",
+                "Affine-adapted keypoints (VLFeat's covariant detector, as COLMAP's SiftExtraction.estimate_affine_shape): views 40-60 deg apart match; several times slower");
+    DAGE_OPTION(domain_size_pooling, "", "DSP-SIFT descriptors (VLFeat's covariant detector): mean of descriptors over dsp_num_scales patch sizes");
+    DAGE_OPTION(dsp_min_scale, "", "Domain-size pooling: the smallest patch size, relative to the keypoint's own");
+    DAGE_OPTION(dsp_max_scale, "", "Domain-size pooling: the largest patch size, relative to the keypoint's own");
+    DAGE_OPTION(dsp_num_scales, "count", "Domain-size pooling: patch sizes pooled");
+    DAGE_OPTION(covariant_retry, "",
+                "A small exhaustive set whose verified pairs link each view with fewer than covariant_retry_below_degree others is matched again with affine-covariant DSP-SIFT (up to max_features / 2 per image); the matching with more verified pairs is kept");
+    DAGE_OPTION(covariant_retry_below_degree, "pairs per view", "Covariant retry: mean number of verified pairs per view below which it runs");
   }
 };
 
