@@ -352,6 +352,53 @@ TEST(ClassicalSynthetic, KnownPosesAreKeptAndTriangulated) {
   EXPECT_GE(dm.coverage, 0.80);
 }
 
+// Plain against affine-covariant DSP-SIFT on view pairs 45 degrees apart around the synthetic
+// room: the covariant descriptors verify at least as many pairs and more matches in all, and
+// those matches are right (the keypoint lands within 3 px of where the ground-truth depth sends
+// its partner).
+TEST(ClassicalFeatures, CovariantDescriptorsMatchMoreAcrossAWideViewChange) {
+  SyntheticOptions so;
+  so.num_frames = 4;
+  so.orbit_arc_deg = 135;  // 45 degrees between neighbours
+  so.texture_strength = 0.5;
+  const SyntheticScene sc = GenerateSyntheticScene(so);
+  const int n = so.num_frames;
+  const std::vector<Eigen::Matrix3d> K(n, sc.intrinsics.K());
+  std::vector<std::pair<int, int>> neighbours;
+  for (int i = 0; i + 1 < n; ++i) neighbours.push_back({i, i + 1});
+  MatchingOptions mo;
+  size_t counts[2] = {0, 0}, pairs[2] = {0, 0};
+  double right[2] = {0, 0};
+  for (int covariant = 0; covariant < 2; ++covariant) {
+    FeatureOptions fo;
+    fo.estimate_affine_shape = fo.domain_size_pooling = covariant;
+    std::vector<ImageFeatures> feats(n);
+    for (int i = 0; i < n; ++i) feats[i] = ExtractFeatures(sc.images[i], fo);
+    size_t good = 0, total = 0;
+    const auto verified = MatchAndVerify(feats, neighbours, K, true, mo);
+    for (const auto& v : verified) {
+      for (auto [a, b] : v.matches) {
+        const Eigen::Vector2d pa = feats[v.i].keypoints[a];
+        const float z = sc.depth[v.i].at<float>(int(std::lround(pa.y())), int(std::lround(pa.x())));
+        if (!(z > 0)) continue;
+        const Eigen::Vector3d Xc((pa.x() - sc.intrinsics.cx) / sc.intrinsics.fx * z, (pa.y() - sc.intrinsics.cy) / sc.intrinsics.fy * z, z);
+        const Eigen::Vector3d Xj = sc.poses[v.j].WorldToCamera(sc.poses[v.i].CameraToWorld(Xc));
+        const Eigen::Vector2d pj(sc.intrinsics.fx * Xj.x() / Xj.z() + sc.intrinsics.cx, sc.intrinsics.fy * Xj.y() / Xj.z() + sc.intrinsics.cy);
+        good += (pj - feats[v.j].keypoints[b]).norm() < 3.0;
+        ++total;
+      }
+    }
+    pairs[covariant] = verified.size();
+    counts[covariant] = total;
+    right[covariant] = total ? double(good) / total : 0;
+  }
+  std::printf("[ covariant ] 45 deg pairs: plain SIFT %zu pairs, %zu matches (%.3f right); covariant DSP-SIFT %zu pairs, %zu matches (%.3f right)\n",
+              pairs[0], counts[0], right[0], pairs[1], counts[1], right[1]);
+  EXPECT_GE(pairs[1], pairs[0]);
+  EXPECT_GT(counts[1], counts[0]);
+  EXPECT_GT(right[1], 0.9);
+}
+
 // Model-guided matching on exact geometry: with only neighbouring pairs verified, the pairs two
 // steps apart that the model says are co-visible get matches along its epipolar lines, and those
 // matches are right (the keypoint lands where the ground-truth depth sends its partner).

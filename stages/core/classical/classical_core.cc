@@ -167,7 +167,9 @@ static bool RetryWithCovariantFeatures(const std::vector<Frame>& frames, const C
                                 std::vector<ImageFeatures>* feats, std::vector<VerifiedPair>* verified) {
   const int n = int(frames.size());
   const double degree = 2.0 * verified->size() / std::max(n, 1);
-  if (!opt.features.covariant_retry || !IsExhaustive(opt.matching, n) || degree >= opt.features.covariant_retry_below_degree) return false;
+  if (!opt.features.covariant_retry || !IsExhaustive(opt.matching, n) || degree >= opt.features.covariant_retry_below_degree ||
+      verified->size() >= plan.pairs.size())  // every pair already verified: nothing to gain
+    return false;
   FeatureOptions fo = opt.features;
   fo.estimate_affine_shape = fo.domain_size_pooling = true;
   fo.min_features_per_megapixel = std::numeric_limits<double>::infinity();  // target: max_features / 2
