@@ -17,6 +17,7 @@
 #include "stages/core/classical/matching.h"
 #include "stages/core/classical/model_guided_matching.h"
 #include "stages/core/classical/patch_match.h"
+#include "stages/core/classical_units.h"
 #include "stages/eval/metrics.h"
 #include "stages/ingest/ingest.h"
 #include "datasets/intrinsics_spec.h"
@@ -397,6 +398,55 @@ TEST(ClassicalFeatures, CovariantDescriptorsMatchMoreAcrossAWideViewChange) {
   EXPECT_GE(pairs[1], pairs[0]);
   EXPECT_GT(counts[1], counts[0]);
   EXPECT_GT(right[1], 0.9);
+}
+
+// The core's units of work: a matching unit reads the features of its block's images only
+// (the pairs unit chose the candidate pairs from all of them), a unit whose images lack their
+// features names the missing file, and the mapping unit, which recomputes the features that
+// are missing and reads the matching blocks back, ends at the model a run with no units gives.
+TEST(ClassicalUnits, AMatchingUnitReadsOnlyTheFeaturesOfItsBlock) {
+  const auto& sc = test::CachedScene(320, 240, 10);
+  const int n = int(sc.images.size());
+  std::vector<Frame> frames(n);
+  for (int i = 0; i < n; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "%05d.png", i);
+    frames[i].name = name;
+    frames[i].image = sc.images[i];
+    frames[i].width = sc.images[i].cols;
+    frames[i].height = sc.images[i].rows;
+  }
+  ClassicalOptions opt;
+  opt.dense = false;
+  opt.matching.mode = "sequential";
+  opt.matching.sequential_window = 2;
+  opt.matching.loop_candidates = 0;
+  const KnownIntrinsics known = KnownIntrinsics::Shared(sc.intrinsics);
+  test::TempDir t("classical-units");
+  const std::string work = t.path();
+  for (int i = 0; i < n; ++i) ClassicalFeaturesUnit(frames[i], opt, work, i);
+  ClassicalPairsUnit(frames, opt, &known, work);
+  // 17 pairs (each frame with the next two) in 5 blocks: block 0 holds (0,1), (0,2), (1,2).
+  const int units = 5;
+  for (int i = 3; i < n; ++i) std::filesystem::remove(work + "/features/" + std::to_string(i) + ".bin");
+  EXPECT_NO_THROW(ClassicalMatchingUnit(frames, opt, &known, work, 0, units));
+  try {
+    ClassicalMatchingUnit(frames, opt, &known, work, units - 1, units);
+    ADD_FAILURE() << "the last block matched without its images' features";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("/features/"), std::string::npos) << e.what();
+  }
+  ClassicalReport rep;
+  const Prediction from_units = ClassicalSparseUnit(frames, opt, &known, nullptr, work, units, &rep);
+  EXPECT_EQ(rep.sparse_units_reused, 3 + 1);  // frames 0-2 and matching block 0
+  const Prediction direct = RunClassicalCore(frames, opt, &known, nullptr);
+  ASSERT_EQ(from_units.frames.size(), direct.frames.size());
+  for (int i = 0; i < n; ++i) {
+    ASSERT_EQ(from_units.frames[i].registered, direct.frames[i].registered) << i;
+    if (!direct.frames[i].registered) continue;
+    EXPECT_LT((from_units.frames[i].pose.t - direct.frames[i].pose.t).norm(), 1e-9) << i;
+    EXPECT_LT((from_units.frames[i].pose.R - direct.frames[i].pose.R).norm(), 1e-9) << i;
+  }
 }
 
 // Model-guided matching on exact geometry: with only neighbouring pairs verified, the pairs two

@@ -91,6 +91,7 @@ TEST(Slurm, ARunThroughJobArraysMatchesTheLocalRunChecksumForChecksum) {
   // a geometric map per frame, and on a node with several CPUs, per-frame units side by side.
   const auto units = ReadJsonFile(t / "ws/manifest.json")["stages"]["core"]["units"];
   EXPECT_EQ(units["features"].size(), 6u);
+  EXPECT_EQ(units["pairs"].size(), 1u);
   EXPECT_EQ(units["matching"].size(), 3u);
   EXPECT_EQ(units["mapping"].size(), 1u);
   EXPECT_EQ(units["photometric"].size(), 6u);

@@ -24,6 +24,30 @@ namespace {
 std::string SparseDir(const std::string& work_dir) { return work_dir + "/sparse"; }
 std::string FeaturesPath(const std::string& work_dir, int i) { return work_dir + "/features/" + std::to_string(i) + ".bin"; }
 std::string MatchesPath(const std::string& work_dir, int b) { return work_dir + "/matches/" + std::to_string(b) + ".bin"; }
+std::string PairsPath(const std::string& work_dir) { return work_dir + "/pairs.bin"; }
+
+void WritePairs(const std::string& path, const std::vector<std::pair<int, int>>& pairs) {
+  RawBytesWriter b;
+  b.PutVector(pairs);
+  fs::create_directories(fs::path(path).parent_path());
+  WriteFileAtomically(path, b.str());
+}
+
+std::vector<std::pair<int, int>> ReadPairs(const std::string& path, int frames) {
+  RawBytesReader r(ReadFile(path), path);
+  std::vector<std::pair<int, int>> pairs = r.GetVector<std::pair<int, int>>();
+  r.End();
+  for (const auto& [i, j] : pairs)
+    if (i < 0 || j < 0 || i >= frames || j >= frames || i == j) Fail(path, "is corrupt (a pair names no frame of this run)", "delete it and re-run the pairs unit");
+  return pairs;
+}
+
+// Matching unit b's share of the plan's pairs: the b-th of `units` contiguous runs. The pairs
+// are in (i, j) order, so a run of them involves few first images, and with retrieval or a
+// sequential window few second ones: a unit reads the features of those images only.
+std::pair<size_t, size_t> BlockRange(size_t pairs, int b, int units) {
+  return {pairs * size_t(b) / size_t(units), pairs * size_t(b + 1) / size_t(units)};
+}
 
 void WriteFeatures(const std::string& path, const ImageFeatures& f) {
   RawBytesWriter b;
@@ -112,13 +136,13 @@ std::vector<ImageFeatures> FeaturesOf(const std::vector<Frame>& frames, const Cl
   return feats;
 }
 
-// Block b of `units`: the plan's pairs p with p % units == b, matched and verified, each kept
-// pair with its index in the plan.
+// Block b of `units` (BlockRange), matched and verified, each kept pair with its index in the plan.
 std::vector<std::pair<int, VerifiedPair>> MatchBlock(const ClassicalMatchingPlan& plan, const std::vector<ImageFeatures>& matching_features, int b, int units,
                                                      const MatchingOptions& opt) {
   std::vector<int> index;
   std::vector<std::pair<int, int>> block;
-  for (size_t p = b; p < plan.pairs.size(); p += size_t(units)) index.push_back(int(p)), block.push_back(plan.pairs[p]);
+  const auto [first, last] = BlockRange(plan.pairs.size(), b, units);
+  for (size_t p = first; p < last; ++p) index.push_back(int(p)), block.push_back(plan.pairs[p]);
   const std::vector<VerifiedPair> verified = plan.Match(matching_features, block, opt);
   // Match keeps the pairs that verify, in order: find each one's place in the block.
   std::vector<std::pair<int, VerifiedPair>> out;
@@ -192,15 +216,34 @@ void ClassicalFeaturesUnit(const Frame& frame, const ClassicalOptions& opt, cons
   WriteFeatures(FeaturesPath(work_dir, i), ExtractFeatures(frame.image, opt.features));
 }
 
-void ClassicalMatchingUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                           const std::string& work_dir, int b, int units) {
+void ClassicalPairsUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                        const std::string& work_dir) {
   std::vector<ImageFeatures> feats(frames.size());
   for (size_t i = 0; i < frames.size(); ++i) {
+    const std::string path = FeaturesPath(work_dir, int(i));
+    if (!PathExists(path)) Fail(path, "is missing for the pairs unit", "run features unit " + std::to_string(i) + " first");
+    feats[i] = ReadFeatures(path);
+  }
+  WritePairs(PairsPath(work_dir), PlanClassicalMatching(frames, opt, known_intrinsics, feats).pairs);
+}
+
+void ClassicalMatchingUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                           const std::string& work_dir, int b, int units) {
+  const std::string pairs_path = PairsPath(work_dir);
+  if (!PathExists(pairs_path)) Fail(pairs_path, "is missing for matching unit " + std::to_string(b), "run the pairs unit first");
+  const std::vector<std::pair<int, int>> pairs = ReadPairs(pairs_path, int(frames.size()));
+  // The features of this block's images only.
+  const auto [first, last] = BlockRange(pairs.size(), b, units);
+  std::vector<char> needed(frames.size(), 0);
+  for (size_t p = first; p < last; ++p) needed[pairs[p].first] = needed[pairs[p].second] = 1;
+  std::vector<ImageFeatures> feats(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (!needed[i]) continue;
     const std::string path = FeaturesPath(work_dir, int(i));
     if (!PathExists(path)) Fail(path, "is missing for matching unit " + std::to_string(b), "run features unit " + std::to_string(i) + " first");
     feats[i] = ReadFeatures(path);
   }
-  const ClassicalMatchingPlan plan = PlanClassicalMatching(frames, opt, known_intrinsics, feats);
+  const ClassicalMatchingPlan plan = PlanClassicalMatching(frames, opt, known_intrinsics, feats, &pairs);
   WriteMatches(MatchesPath(work_dir, b), MatchBlock(plan, plan.MatchingFeatures(feats), b, units, opt.matching));
 }
 
@@ -213,7 +256,16 @@ Prediction ClassicalSparseUnit(const std::vector<Frame>& frames, const Classical
   ClassicalSparseInputs inputs;
   int features_read = 0, blocks_read = 0;
   inputs.features = FeaturesOf(frames, opt, work_dir, &features_read);
-  inputs.plan = PlanClassicalMatching(frames, opt, known_intrinsics, inputs.features);
+  // The pairs unit's choice when it ran (the matching units' blocks were cut from it), else
+  // chosen here and written for them.
+  const std::string pairs_path = PairsPath(work_dir);
+  if (PathExists(pairs_path)) {
+    const std::vector<std::pair<int, int>> pairs = ReadPairs(pairs_path, int(frames.size()));
+    inputs.plan = PlanClassicalMatching(frames, opt, known_intrinsics, inputs.features, &pairs);
+  } else {
+    inputs.plan = PlanClassicalMatching(frames, opt, known_intrinsics, inputs.features);
+    WritePairs(pairs_path, inputs.plan.pairs);
+  }
   const ClassicalMatchingPlan& plan = inputs.plan;
   std::vector<ImageFeatures> matching_features;
   std::vector<std::pair<int, VerifiedPair>> all;

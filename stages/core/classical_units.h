@@ -1,8 +1,10 @@
 // The one-pass classical core as units of work in the core stage's work folder, so each can run
 // in its own process (dage run-unit) and the stage's Run finds them done:
 //   <work>/features/<i>.bin   frame i's SIFT features (features unit i)
-//   <work>/matches/<b>.bin    the verified pairs of matching unit b: the candidate pairs p with
-//                             p % units == b (the pairs dealt out in turn)
+//   <work>/pairs.bin          the candidate pairs (pairs unit: chosen from every frame's
+//                             features, by retrieval beyond the exhaustive size)
+//   <work>/matches/<b>.bin    the verified pairs of matching unit b: the b-th of `units`
+//                             contiguous runs of the candidate pairs, in (i, j) order
 //   <work>/sparse/   the sparse model (a prediction folder without maps) and its report.json,
 //                    written by the mapping unit and swapped into place when complete
 //   <work>/mvs/      PatchMatch's per-frame photometric and geometric maps (patch_match_units.h)
@@ -21,7 +23,10 @@ namespace dage {
 
 // Features unit i: frame i's features, written to <work>/features.
 void ClassicalFeaturesUnit(const Frame& frame, const ClassicalOptions& opt, const std::string& work_dir, int i);
-// Matching unit b of `units`: needs every frame's features unit.
+// The pairs unit: the candidate pairs, from every frame's features unit.
+void ClassicalPairsUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
+                        const std::string& work_dir);
+// Matching unit b of `units`: needs the pairs unit and the features units of its block's images.
 void ClassicalMatchingUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                            const std::string& work_dir, int b, int units);
 

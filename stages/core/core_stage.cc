@@ -89,7 +89,8 @@ class CoreStage : public Stage {
     WriteJsonFile(ctx.out_dir + "/report.json", rep);
   }
 
-  // The one-pass classical core splits into features per frame, matching per block of pairs,
+  // The one-pass classical core splits into features per frame, the choice of candidate pairs,
+  // matching per block of pairs,
   // the mapping, then PatchMatch per frame (photometric, then geometric); a chunked run or the
   // network is one unit.
   std::vector<WorkPhase> Phases(const StageContext& ctx) override {
@@ -101,7 +102,7 @@ class CoreStage : public Stage {
       return {{"chunks", ChunkCount(co, n)}};
     }
     if (o_.type != "classical") return {};
-    std::vector<WorkPhase> phases{{"features", n}, {"matching", MatchingUnits(n)}, {"mapping", 1}};
+    std::vector<WorkPhase> phases{{"features", n}, {"pairs", 1}, {"matching", MatchingUnits(n)}, {"mapping", 1}};
     if (o_.classical.dense) {
       phases.push_back({"photometric", n});
       if (o_.classical.mvs.geom_iterations > 0) phases.push_back({"geometric", n});
@@ -125,8 +126,13 @@ class CoreStage : public Stage {
       ClassicalFeaturesUnit(frames[unit], cs.options, ctx.work_dir, unit);
       return;
     }
+    if (phase == "pairs") {
+      // Every frame's features (retrieval compares them all); no pixels.
+      ClassicalPairsUnit(frames, cs.options, cs.Known(), ctx.work_dir);
+      return;
+    }
     if (phase == "matching") {
-      // Features and the frames' sizes and cameras; no pixels.
+      // Its block's features and the frames' sizes and cameras; no pixels.
       ClassicalMatchingUnit(frames, cs.options, cs.Known(), ctx.work_dir, unit, MatchingUnits(int(frames.size())));
       return;
     }

@@ -65,7 +65,7 @@ int RunPatchMatchThroughLens(const std::vector<Frame>& frames, const PatchMatchO
 }  // namespace
 
 ClassicalMatchingPlan PlanClassicalMatching(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                                            const std::vector<ImageFeatures>& feats) {
+                                            const std::vector<ImageFeatures>& feats, const std::vector<std::pair<int, int>>* given_pairs) {
   const int n = int(frames.size());
   // Cameras: one per ingest camera id (image size and EXIF camera by default); focal from the given intrinsics, EXIF, or a
   // default that is then self-calibrated from the fundamental matrices.
@@ -130,7 +130,7 @@ ClassicalMatchingPlan PlanClassicalMatching(const std::vector<Frame>& frames, co
   // A video's frames are ordered in time (sequential matching); photos are not (retrieval).
   bool video = true;
   for (const auto& f : frames) video &= f.from_video;
-  const auto pairs_to_match = SelectPairs(feats, opt.matching, video);
+  const auto pairs_to_match = given_pairs ? *given_pairs : SelectPairs(feats, opt.matching, video);
   bool lens_known = false;
   for (const auto& c : cams) lens_known |= c.HasLens();
   ClassicalMatchingPlan plan;

@@ -58,8 +58,10 @@ struct ClassicalMatchingPlan {
   std::vector<VerifiedPair> Match(const std::vector<ImageFeatures>& matching_features, const std::vector<std::pair<int, int>>& some_pairs,
                                   const MatchingOptions& opt) const;
 };
+// given_pairs (may be null): the candidate pairs, chosen earlier from every frame's features
+// (then feats is not read and may hold only some frames' features).
 ClassicalMatchingPlan PlanClassicalMatching(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
-                                            const std::vector<ImageFeatures>& feats);
+                                            const std::vector<ImageFeatures>& feats, const std::vector<std::pair<int, int>>* given_pairs = nullptr);
 
 // Features, the matching plan made from them and its verified pairs (in pair order), computed
 // elsewhere (the core stage's units).
