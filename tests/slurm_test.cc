@@ -7,7 +7,10 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <thread>
+
+#include <sys/wait.h>
 
 #include "scene/json_utils.h"
 #include "tests/test_util.h"
@@ -101,6 +104,65 @@ TEST(Slurm, ARunThroughJobArraysMatchesTheLocalRunChecksumForChecksum) {
   const int at_once = MostAtOnce(units["photometric"]);
   std::printf("photometric units at once: %d (CPUs %d)\n", at_once, cpus);
   if (cpus >= 2) EXPECT_GE(at_once, 2);
+}
+
+// A workspace the compute nodes do not see: an sbatch in front of the real one gives the probe
+// job a command that looks for the driver's marker under another root, as on a node that does
+// not mount the workspace. The run stops before its first stage, with one line naming the
+// workspace and the fix, and a non-zero exit.
+TEST(Slurm, AWorkspaceTheNodesDoNotSeeStopsTheRunNamingIt) {
+  DAGE_REQUIRE_SLURM();
+  test::TempDir t("slurm-unshared");
+  std::string real;
+  {
+    FILE* p = popen("command -v sbatch", "r");
+    char buf[512] = {0};
+    if (p && fgets(buf, sizeof buf, p)) real = buf;
+    if (p) pclose(p);
+    real.erase(std::remove(real.begin(), real.end(), '\n'), real.end());
+  }
+  ASSERT_FALSE(real.empty());
+  const std::string bin = t / "bin";
+  fs::create_directories(bin);
+  {
+    std::ofstream f(bin + "/sbatch");
+    f << "#!/bin/bash\n"
+         "probe=0\n"
+         "for a in \"$@\"; do [ \"$a\" = --job-name=dage-probe ] && probe=1; done\n"
+         "[ $probe = 1 ] || exec " << real << " \"$@\"\n"
+         "args=(); skip=0\n"
+         "for a in \"$@\"; do\n"
+         "  if [ $skip = 1 ]; then skip=0; continue; fi\n"
+         "  if [ \"$a\" = --wrap ]; then skip=1; continue; fi\n"
+         "  args+=(\"$a\")\n"
+         "done\n"
+         "exec " << real << " \"${args[@]}\" --wrap 'test -r /nonexistent-mount/.slurm-probe'\n";
+  }
+  fs::permissions(bin + "/sbatch", fs::perms::owner_all);
+  const std::string ws = t / "ws";
+  std::string out;
+  int rc = -1;
+  {
+    const std::string cmd = "PATH=" + bin + ":$PATH " + test::DageBinary() + " " + Args(ws) + " --executor slurm 2>&1";
+    FILE* p = popen(cmd.c_str(), "r");
+    ASSERT_TRUE(p);
+    char buf[4096];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+    const int status = pclose(p);
+    rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  std::printf("%s", out.c_str());
+  EXPECT_NE(rc, 0) << out;
+  EXPECT_NE(out.find("is not visible from the Slurm compute nodes"), std::string::npos) << out;
+  EXPECT_NE(out.find(ws), std::string::npos) << out;
+  EXPECT_NE(out.find("every node mounts"), std::string::npos) << out;
+  // Nothing ran: the first stage is recorded as failed, with the reason and no outputs, and no
+  // stage after it.
+  const auto stages = ReadJsonFile(ws + "/manifest.json")["stages"];
+  EXPECT_EQ(stages.size(), 1u) << stages.dump();
+  EXPECT_EQ(stages["ingest"]["status"], "failed") << stages.dump();
+  EXPECT_TRUE(stages["ingest"]["outputs"].empty()) << stages.dump();
 }
 
 TEST(Slurm, ACancelledTaskIsResubmittedAndTheResultStaysTheSame) {
