@@ -353,6 +353,29 @@ TEST(ClassicalSynthetic, KnownPosesAreKeptAndTriangulated) {
   EXPECT_GE(dm.coverage, 0.80);
 }
 
+namespace {
+
+// Of a pair's matches, those whose first keypoint has ground-truth depth (total) and, of those,
+// the ones whose partner lies within 3 px of where that depth sends it (good). round_pixel:
+// the depth is read at the nearest pixel, else at the truncated coordinates.
+void CountMatchesOnTruth(const SyntheticScene& sc, const std::vector<ImageFeatures>& feats, const VerifiedPair& v, bool round_pixel, size_t* good,
+                         size_t* total) {
+  const Intrinsics& in = sc.intrinsics;
+  for (auto [a, b] : v.matches) {
+    const Eigen::Vector2d pa = feats[v.i].keypoints[a];
+    const int px = round_pixel ? int(std::lround(pa.x())) : int(pa.x()), py = round_pixel ? int(std::lround(pa.y())) : int(pa.y());
+    const float z = sc.depth[v.i].at<float>(py, px);
+    if (!(z > 0)) continue;
+    const Eigen::Vector3d Xc((pa.x() - in.cx) / in.fx * z, (pa.y() - in.cy) / in.fy * z, z);
+    const Eigen::Vector3d Xj = sc.poses[v.j].WorldToCamera(sc.poses[v.i].CameraToWorld(Xc));
+    const Eigen::Vector2d pj(in.fx * Xj.x() / Xj.z() + in.cx, in.fy * Xj.y() / Xj.z() + in.cy);
+    *good += (pj - feats[v.j].keypoints[b]).norm() < 3.0;
+    ++*total;
+  }
+}
+
+}  // namespace
+
 // Plain against affine-covariant DSP-SIFT on view pairs 45 degrees apart around the synthetic
 // room: the covariant descriptors verify at least as many pairs and more matches in all, and
 // those matches are right (the keypoint lands within 3 px of where the ground-truth depth sends
@@ -377,18 +400,7 @@ TEST(ClassicalFeatures, CovariantDescriptorsMatchMoreAcrossAWideViewChange) {
     for (int i = 0; i < n; ++i) feats[i] = ExtractFeatures(sc.images[i], fo);
     size_t good = 0, total = 0;
     const auto verified = MatchAndVerify(feats, neighbours, K, true, mo);
-    for (const auto& v : verified) {
-      for (auto [a, b] : v.matches) {
-        const Eigen::Vector2d pa = feats[v.i].keypoints[a];
-        const float z = sc.depth[v.i].at<float>(int(std::lround(pa.y())), int(std::lround(pa.x())));
-        if (!(z > 0)) continue;
-        const Eigen::Vector3d Xc((pa.x() - sc.intrinsics.cx) / sc.intrinsics.fx * z, (pa.y() - sc.intrinsics.cy) / sc.intrinsics.fy * z, z);
-        const Eigen::Vector3d Xj = sc.poses[v.j].WorldToCamera(sc.poses[v.i].CameraToWorld(Xc));
-        const Eigen::Vector2d pj(sc.intrinsics.fx * Xj.x() / Xj.z() + sc.intrinsics.cx, sc.intrinsics.fy * Xj.y() / Xj.z() + sc.intrinsics.cy);
-        good += (pj - feats[v.j].keypoints[b]).norm() < 3.0;
-        ++total;
-      }
-    }
+    for (const auto& v : verified) CountMatchesOnTruth(sc, feats, v, /*round_pixel=*/true, &good, &total);
     pairs[covariant] = verified.size();
     counts[covariant] = total;
     right[covariant] = total ? double(good) / total : 0;
@@ -473,16 +485,7 @@ TEST(ClassicalSynthetic, ModelGuidedMatchingFindsCovisiblePairs) {
   for (const auto& v : extra) {
     EXPECT_GT(std::abs(v.j - v.i), 1) << "a verified pair came back";
     two_steps += v.j - v.i == 2;
-    for (auto [a, b] : v.matches) {
-      const Eigen::Vector2d pa = feats[v.i].keypoints[a];
-      const float z = sc.depth[v.i].at<float>(int(pa.y()), int(pa.x()));
-      if (!(z > 0)) continue;
-      const Eigen::Vector3d Xc((pa.x() - sc.intrinsics.cx) / sc.intrinsics.fx * z, (pa.y() - sc.intrinsics.cy) / sc.intrinsics.fy * z, z);
-      const Eigen::Vector3d Xj = sc.poses[v.j].WorldToCamera(sc.poses[v.i].CameraToWorld(Xc));
-      const Eigen::Vector2d pj(sc.intrinsics.fx * Xj.x() / Xj.z() + sc.intrinsics.cx, sc.intrinsics.fy * Xj.y() / Xj.z() + sc.intrinsics.cy);
-      good += (pj - feats[v.j].keypoints[b]).norm() < 3.0;
-      ++total;
-    }
+    CountMatchesOnTruth(sc, feats, v, /*round_pixel=*/false, &good, &total);
   }
   std::printf("[ model-guided ] %zu pairs added (%d two steps apart), %zu of %zu matches within 3 px of the truth\n", extra.size(), two_steps, good,
               total);

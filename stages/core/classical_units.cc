@@ -136,6 +136,19 @@ std::vector<ImageFeatures> FeaturesOf(const std::vector<Frame>& frames, const Cl
   return feats;
 }
 
+// The features units' files of the frames marked in `needed` (all when null); the others stay
+// empty. A missing file fails naming it and the unit that needs it (`user`).
+std::vector<ImageFeatures> ReadFeaturesUnits(const std::string& work_dir, size_t frames, const std::vector<char>* needed, const std::string& user) {
+  std::vector<ImageFeatures> feats(frames);
+  for (size_t i = 0; i < frames; ++i) {
+    if (needed && !(*needed)[i]) continue;
+    const std::string path = FeaturesPath(work_dir, int(i));
+    if (!PathExists(path)) Fail(path, "is missing for " + user, "run features unit " + std::to_string(i) + " first");
+    feats[i] = ReadFeatures(path);
+  }
+  return feats;
+}
+
 // Block b of `units` (BlockRange), matched and verified, each kept pair with its index in the plan.
 std::vector<std::pair<int, VerifiedPair>> MatchBlock(const ClassicalMatchingPlan& plan, const std::vector<ImageFeatures>& matching_features, int b, int units,
                                                      const MatchingOptions& opt) {
@@ -218,12 +231,7 @@ void ClassicalFeaturesUnit(const Frame& frame, const ClassicalOptions& opt, cons
 
 void ClassicalPairsUnit(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                         const std::string& work_dir) {
-  std::vector<ImageFeatures> feats(frames.size());
-  for (size_t i = 0; i < frames.size(); ++i) {
-    const std::string path = FeaturesPath(work_dir, int(i));
-    if (!PathExists(path)) Fail(path, "is missing for the pairs unit", "run features unit " + std::to_string(i) + " first");
-    feats[i] = ReadFeatures(path);
-  }
+  const std::vector<ImageFeatures> feats = ReadFeaturesUnits(work_dir, frames.size(), nullptr, "the pairs unit");
   WritePairs(PairsPath(work_dir), PlanClassicalMatching(frames, opt, known_intrinsics, feats).pairs);
 }
 
@@ -236,13 +244,7 @@ void ClassicalMatchingUnit(const std::vector<Frame>& frames, const ClassicalOpti
   const auto [first, last] = BlockRange(pairs.size(), b, units);
   std::vector<char> needed(frames.size(), 0);
   for (size_t p = first; p < last; ++p) needed[pairs[p].first] = needed[pairs[p].second] = 1;
-  std::vector<ImageFeatures> feats(frames.size());
-  for (size_t i = 0; i < frames.size(); ++i) {
-    if (!needed[i]) continue;
-    const std::string path = FeaturesPath(work_dir, int(i));
-    if (!PathExists(path)) Fail(path, "is missing for matching unit " + std::to_string(b), "run features unit " + std::to_string(i) + " first");
-    feats[i] = ReadFeatures(path);
-  }
+  const std::vector<ImageFeatures> feats = ReadFeaturesUnits(work_dir, frames.size(), &needed, "matching unit " + std::to_string(b));
   const ClassicalMatchingPlan plan = PlanClassicalMatching(frames, opt, known_intrinsics, feats, &pairs);
   WriteMatches(MatchesPath(work_dir, b), MatchBlock(plan, plan.MatchingFeatures(feats), b, units, opt.matching));
 }

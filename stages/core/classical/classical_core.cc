@@ -153,6 +153,21 @@ std::vector<VerifiedPair> ClassicalMatchingPlan::Match(const std::vector<ImageFe
   return MatchAndVerify(matching_features, some_pairs, K, focal_known, opt);
 }
 
+namespace {
+
+// Every frame's features, in parallel with progress (a frame without pixels loads its image).
+std::vector<ImageFeatures> ExtractEveryFrame(const std::vector<Frame>& frames, const FeatureOptions& fo, const char* label) {
+  const int n = int(frames.size());
+  std::vector<ImageFeatures> feats(n);
+  Progress prog(label, n);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < n; ++i) {
+    feats[i] = ExtractFeatures(frames[i].image.empty() ? LoadFrameImage(frames[i]) : frames[i].image, fo);
+    prog.Tick();
+  }
+  return feats;
+}
+
 // Wide-baseline views of weak texture (a dozen views on a ring around a matte object) verify
 // only their immediate neighbours with plain SIFT: every track spans two views, and the model
 // can slide along the ring's shallow directions with almost no change in reprojection error.
@@ -163,7 +178,7 @@ std::vector<VerifiedPair> ClassicalMatchingPlan::Match(const std::vector<ImageFe
 // per view by default): where views already link further, the covariant matches are not worth
 // their noise: on templeSparseRing (3.9 partners per view) they add 3 pairs and move the
 // cameras 1.5 -> 2.2 mm. The richer pair graph wins; a tie keeps the plain features.
-static bool RetryWithCovariantFeatures(const std::vector<Frame>& frames, const ClassicalOptions& opt, const ClassicalMatchingPlan& plan,
+bool RetryWithCovariantFeatures(const std::vector<Frame>& frames, const ClassicalOptions& opt, const ClassicalMatchingPlan& plan,
                                 std::vector<ImageFeatures>* feats, std::vector<VerifiedPair>* verified) {
   const int n = int(frames.size());
   const double degree = 2.0 * verified->size() / std::max(n, 1);
@@ -173,15 +188,7 @@ static bool RetryWithCovariantFeatures(const std::vector<Frame>& frames, const C
   FeatureOptions fo = opt.features;
   fo.estimate_affine_shape = fo.domain_size_pooling = true;
   fo.min_features_per_megapixel = std::numeric_limits<double>::infinity();  // target: max_features / 2
-  std::vector<ImageFeatures> covariant(n);
-  {
-    Progress prog("covariant features", n);
-#pragma omp parallel for schedule(dynamic, 1)
-    for (int i = 0; i < n; ++i) {
-      covariant[i] = ExtractFeatures(frames[i].image.empty() ? LoadFrameImage(frames[i]) : frames[i].image, fo);
-      prog.Tick();
-    }
-  }
+  std::vector<ImageFeatures> covariant = ExtractEveryFrame(frames, fo, "covariant features");
   std::vector<VerifiedPair> v = plan.Match(plan.MatchingFeatures(covariant), plan.pairs, opt.matching);
   const bool better = v.size() > verified->size();
   spdlog::info("classical: {:.1f} verified pairs per view; with affine-covariant DSP-SIFT {} of {} pairs verified ({})", degree, v.size(),
@@ -192,22 +199,19 @@ static bool RetryWithCovariantFeatures(const std::vector<Frame>& frames, const C
   return true;
 }
 
+}  // namespace
+
 Prediction RunClassicalSparse(const std::vector<Frame>& frames, const ClassicalOptions& opt, const KnownIntrinsics* known_intrinsics,
                               ClassicalReport* report, const std::vector<Pose>* known_poses, ClassicalSparseInputs* inputs) {
   const auto t0 = std::chrono::steady_clock::now();
   const int n = int(frames.size());
   if (n < 2) Fail("", "the classical core needs at least 2 frames, got " + std::to_string(n), "add more overlapping images");
-  std::vector<ImageFeatures> feats(n);
+  std::vector<ImageFeatures> feats;
   if (inputs) {
     if (int(inputs->features.size()) != n) Fail("classical core", "was given features of " + std::to_string(inputs->features.size()) + " frames for " + std::to_string(n), "re-run the features units");
     feats = std::move(inputs->features);
   } else {
-    Progress prog("features", n);
-#pragma omp parallel for schedule(dynamic, 1)
-    for (int i = 0; i < n; ++i) {
-      feats[i] = ExtractFeatures(frames[i].image, opt.features);
-      prog.Tick();
-    }
+    feats = ExtractEveryFrame(frames, opt.features, "features");
   }
   int textured = 0;
   for (int i = 0; i < n; ++i) {

@@ -1,5 +1,7 @@
 #include "stages/core/classical/covariant_features.h"
 
+#include "stages/core/classical/sift_common.h"
+
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -50,18 +52,14 @@ void ExtractCovariantSift(const cv::Mat& gray, const FeatureOptions& opt, std::v
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) image[size_t(y) * w + x] = gray.at<uchar>(y, x) / 255.0f;
 
-  // The same adaptive rule as the OpenCV path (features.cc). OpenCV divides its contrast
-  // threshold by the number of scales per octave before comparing DoG values of a [0, 1] image;
-  // VLFeat's peak threshold is that quotient.
-  const double target = std::min(opt.min_features_per_megapixel * gray.total() * 1e-6, 0.5 * opt.max_features);
-  double threshold = opt.contrast_threshold;
+  // The same adaptive rule as the OpenCV path. OpenCV divides its contrast threshold by the
+  // number of scales per octave before comparing DoG values of a [0, 1] image; VLFeat's peak
+  // threshold is that quotient.
   CovDetPtr det(nullptr, &vl_covdet_delete);
-  for (;;) {
+  *threshold_used = DetectAdaptively(opt, gray.total(), [&](double threshold) {
     det = Detect(image, w, h, threshold / 3.0, opt.edge_threshold, opt.estimate_affine_shape);
-    if (double(vl_covdet_get_num_features(det.get())) >= target || threshold * 0.5 < opt.min_contrast_threshold * (1 - 1e-9)) break;
-    threshold *= 0.5;
-  }
-  *threshold_used = threshold;
+    return size_t(vl_covdet_get_num_features(det.get()));
+  });
 
   const int n = int(vl_covdet_get_num_features(det.get()));
   const auto* features = static_cast<const VlCovDetFeature*>(vl_covdet_get_features(det.get()));
@@ -101,12 +99,7 @@ void ExtractCovariantSift(const cv::Mat& gray, const FeatureOptions& opt, std::v
                                   frame_scale_samples, 0);
       for (int d = 0; d < 128; ++d) pooled[d] += raw[d];
     }
-    // Root-SIFT, as the OpenCV path: L1-normalise, square root (unit L2 norm).
-    double l1 = 0;
-    for (double v : pooled) l1 += std::abs(v);
-    l1 = std::max(l1, 1e-12);
-    float* dst = descriptors->ptr<float>(row++);
-    for (int d = 0; d < 128; ++d) dst[d] = float(std::sqrt(std::abs(pooled[d]) / l1));
+    RootSift(pooled.data(), descriptors->ptr<float>(row++));
     keypoints->emplace_back(frame.x, frame.y);
     // The frame's columns are the ellipse's axes in units of the keypoint's scale; OpenCV's
     // keypoint size is twice that scale.
