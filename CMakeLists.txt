@@ -60,6 +60,13 @@ endif()
 if(DAGE_WITH_TORCH)
   # At top level: its imported targets are directory-scoped and used by several folders.
   find_package(Torch REQUIRED)
+  # oneDNN's sgemm for the transformers' products (stages/core/dage/gemm.h); libtorch already
+  # links the library, libdnnl-dev adds its header.
+  find_library(DNNL_LIBRARY dnnl)
+  find_path(DNNL_INCLUDE_DIR dnnl.h)
+  if(NOT DNNL_LIBRARY OR NOT DNNL_INCLUDE_DIR)
+    message(FATAL_ERROR "oneDNN not found: run ./setup.sh (installs libdnnl-dev)")
+  endif()
 endif()
 
 set(DAGE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Read-only reference material (datasets, golden tensors)")

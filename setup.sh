@@ -4,7 +4,7 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake ninja-build ccache pkg-config
   libeigen3-dev libceres-dev libopencv-dev libpcl-dev libcgal-dev
-  libtorch-dev libopenblas-dev colmap python3-torch   # python3-torch: the checkpoint converter and its test
+  libtorch-dev libopenblas-dev libdnnl-dev colmap python3-torch   # python3-torch: the checkpoint converter and its test
   libcli11-dev nlohmann-json3-dev libspdlog-dev libgtest-dev libbenchmark-dev libxxhash-dev libzip-dev
   libtinygltf-dev libexiv2-dev chromium libmatio-dev libvlfeat-dev   # chromium: the report test; matio: DTU .mat masks; vlfeat: affine-covariant SIFT
   clang-14 libclang-rt-14-dev   # libFuzzer + sanitizers for the fuzz targets

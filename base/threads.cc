@@ -1,7 +1,9 @@
 #include "base/threads.h"
 
 #include <omp.h>
+#include <sched.h>
 
+#include <algorithm>
 #include <atomic>
 #include <opencv2/core.hpp>
 
@@ -19,5 +21,11 @@ void SetWorkerThreads(int n) {
 }
 
 int WorkerThreads() { return g_threads; }
+
+int UsableCpuCount() {
+  cpu_set_t set;
+  if (sched_getaffinity(0, sizeof(set), &set) == 0) return std::max(1, CPU_COUNT(&set));
+  return std::max(1, omp_get_num_procs());
+}
 
 }  // namespace dage

@@ -8,4 +8,7 @@ namespace dage {
 void SetWorkerThreads(int n);
 int WorkerThreads();
 
+// The CPUs this process may run on (its affinity mask; at least 1).
+int UsableCpuCount();
+
 }  // namespace dage

@@ -2,8 +2,12 @@
 // seconds per frame of the LR stream, the HR stream (encoder + adapter) and the heads (neck,
 // points, mask), peak memory, and achieved GFLOP/s against a plain GEMM of the same shape.
 //   ./build/bench/dage_net_bench                                   (all four configurations)
-//   ./build/bench/dage_net_bench --benchmark_filter='Forward/4/1200/'   (default and reusing allocator)
-// Peak memory is the process's high-water mark, reset before each configuration
+//   ./build/bench/dage_net_bench --benchmark_filter='Forward/4/1200/'   (the three variants below)
+// Variants, side by side in one run (the last argument): 0 = libtorch's allocator and its BLAS
+// products, 1 = the reusing allocator with libtorch's products, 2 = the reusing allocator with
+// oneDNN's products (gemm.h), which is what `dage` runs.
+// Runs on every CPU of the process (as `dage` does; libtorch's own default is 1 thread on CPUs
+// its detection does not know). Peak memory is the process's high-water mark, reset before each configuration
 // (/proc/self/clear_refs), so configurations may run in one process.
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
@@ -16,6 +20,8 @@
 #include <string>
 
 #include "stages/core/dage/dage_model.h"
+#include "base/threads.h"
+#include "stages/core/dage/gemm.h"
 #include "stages/core/dage/preprocess.h"
 #include "stages/core/dage/reusing_allocator.h"
 
@@ -81,9 +87,9 @@ DageModel& FullModel() {
 // 640x480 frames (the 7-Scenes size): LR 252x182, HR grid from the token budget.
 void BM_DageForward(benchmark::State& state) {
   const int N = int(state.range(0)), budget = int(state.range(1));
-  // range(2): 1 = the reusing allocator that `dage` installs (RunDageNetwork), 0 = libtorch's
-  // default allocator (the behaviour before it), side by side in one run.
-  const bool reuse = state.range(2) != 0;
+  const int variant = int(state.range(2));
+  const bool reuse = variant >= 1;
+  SetGemmBackend(variant >= 2 ? GemmBackend::kOneDnn : GemmBackend::kLibtorch);
   DageModel& m = FullModel();
   const StreamSizes sz = ComputeStreamSizes(640, 480, budget);
   at::Tensor lr = at::randint(0, 256, {N, sz.lr_height, sz.lr_width, 3}, at::kByte);
@@ -95,7 +101,9 @@ void BM_DageForward(benchmark::State& state) {
     if (reuse) scope.emplace();
     m.Run(lr, hr, sz.hr_rows * sz.hr_cols, nullptr, {}, &t);
   }
+  SetGemmBackend(GemmBackend::kOneDnn);
   state.counters["reusing_allocator"] = reuse;
+  state.counters["onednn_products"] = variant >= 2;
   const double iters = double(state.iterations());
   const Flops f = EstimateFlops(m.config(), N, sz.lr_height / 14, sz.lr_width / 14, sz.hr_rows, sz.hr_cols);
   state.counters["s_per_frame_lr"] = t.lr_stream / iters / N;
@@ -110,28 +118,40 @@ void BM_DageForward(benchmark::State& state) {
   state.counters["peak_rss_GiB"] = PeakRssGiB();
 }
 BENCHMARK(BM_DageForward)
-    ->ArgsProduct({{4, 8}, {1200, 3600}, {0, 1}})
+    ->ArgsProduct({{4, 8}, {1200, 3600}, {0, 1, 2}})
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
 
 // The reference: one (M, 1024) x (1024, 4096) GEMM, the shape of the MLP's first layer, into a
-// preallocated output and allocating its output.
+// preallocated output and allocating its output (libtorch's BLAS), and through LinearProduct
+// (oneDNN, allocating its output as the network does).
 void BM_Gemm(benchmark::State& state) {
   const int64_t M = state.range(0);
   const at::Tensor a = at::randn({M, 1024}), b = at::randn({1024, 4096});
+  const at::Tensor w = b.t().contiguous(), none;
   at::Tensor out = at::empty({M, 4096});
-  const bool prealloc = state.range(1) != 0;
+  const int mode = int(state.range(1));  // 1 = preallocated, 0 = allocating, 2 = oneDNN
   for (auto _ : state) {
-    if (prealloc)
+    if (mode == 1)
       at::mm_out(out, a, b);
-    else
+    else if (mode == 0)
       benchmark::DoNotOptimize(at::mm(a, b));
+    else
+      benchmark::DoNotOptimize(LinearProduct(a, w, none));
   }
   state.counters["GFLOPs"] = benchmark::Counter(2.0 * M * 1024 * 4096 / 1e9, benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(BM_Gemm)->Args({1201, 1})->Args({1201, 0})->Args({3520, 1})->Args({3520, 0})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Gemm)->ArgsProduct({{1201, 3520}, {1, 0, 2}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  at::set_num_threads(dage::UsableCpuCount());
+  benchmark::AddCustomContext("threads", std::to_string(at::get_num_threads()));
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -1,6 +1,7 @@
 // The DAGE network against the official code's golden tensors (shared/dage), its invariants,
 // the full-size key list, and strict checkpoint loading.
 #include <ATen/ATen.h>
+#include <ATen/Parallel.h>
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -14,10 +15,12 @@
 
 #include "base/atomic_file.h"
 #include "base/error.h"
+#include "base/threads.h"
 #include "export/prediction_io.h"
 #include "scene/json_utils.h"
 #include "stages/core/dage/dage_model.h"
 #include "stages/core/dage/focal_shift.h"
+#include "stages/core/dage/gemm.h"
 #include "export/colmap_model.h"
 #include "stages/core/dage/layers.h"
 #include "stages/core/dage/net_runner.h"
@@ -601,4 +604,53 @@ TEST(DageCore, AChunkedRunFillsTheOutputContractThroughEveryStage) {
   EXPECT_TRUE(std::filesystem::exists(tmp / "ws/mesh/mesh.ply"));
   const auto summary = ReadJsonFile(tmp / "ws/eval/summary.json");
   EXPECT_EQ(summary["poses"]["registered"].get<int>(), 8);
+}
+
+// The oneDNN products (gemm.h) against libtorch's on the shapes and layouts the network hands
+// them: batched inputs, no bias, a permuted view of a fused qkv projection, more keys than
+// queries, and an empty batch.
+TEST(DageNet, OneDnnProductsEqualLibtorchs) {
+  ASSERT_EQ(CurrentGemmBackend(), GemmBackend::kOneDnn) << "the network's default backend";
+  at::manual_seed(7);
+  const at::Tensor x = at::randn({2, 37, 96}), w = at::randn({160, 96}), b = at::randn({160});
+  const at::Tensor ref = at::linear(x, w, b);
+  EXPECT_LT((LinearProduct(x, w, b) - ref).abs().max().item<float>(), 1e-4f * ref.abs().max().item<float>());
+  EXPECT_TRUE(LinearProduct(x, w, {}).allclose(at::linear(x, w), 1e-4, 1e-4));
+  EXPECT_EQ(LinearProduct(at::randn({0, 96}), w, b).sizes(), (std::vector<int64_t>{0, 160}));
+
+  const int64_t B = 2, N = 45, M = 70, H = 4, D = 16;
+  const at::Tensor qkv = at::randn({B, N, 3, H, D}).permute({2, 0, 3, 1, 4});  // last dimension dense, rows strided
+  const at::Tensor q = qkv[0], k_self = qkv[1], v_self = qkv[2];
+  const at::Tensor k = at::randn({B, H, M, D}), v = at::randn({B, H, M, D});
+  const double scale = 1.0 / std::sqrt(double(D));
+  auto reference = [&](const at::Tensor& qq, const at::Tensor& kk, const at::Tensor& vv) {
+    return at::matmul(at::softmax(at::matmul(qq, kk.transpose(-2, -1)) * scale, -1), vv).transpose(1, 2).reshape({B, qq.size(2), H * D});
+  };
+  EXPECT_TRUE(HeadsAttention(q, k_self, v_self, scale).allclose(reference(q, k_self, v_self), 1e-4, 1e-5));
+  EXPECT_TRUE(HeadsAttention(q, k, v, scale).allclose(reference(q, k, v), 1e-4, 1e-5));
+  // The libtorch path of the layer (chunked scores) gives the same as the oneDNN one.
+  SetGemmBackend(GemmBackend::kLibtorch);
+  SetAttentionScoreBudget(1 << 20);
+  const at::Tensor chunked = MultiHeadAttention(q, at::cat({k, k}, 2), at::cat({v, v}, 2));
+  SetAttentionScoreBudget(int64_t(256) << 20);
+  SetGemmBackend(GemmBackend::kOneDnn);
+  EXPECT_TRUE(MultiHeadAttention(q, at::cat({k, k}, 2), at::cat({v, v}, 2)).allclose(chunked, 1e-4, 1e-5));
+}
+
+// The network runs on every CPU of the process by default, not on libtorch's own guess (which is
+// one thread on CPUs its detection does not know).
+TEST(DageNet, RunsOnEveryUsableCpuByDefault) {
+  DAGE_REQUIRE_SHARED("dage/tiny-weights.safetensors");
+  at::set_num_threads(1);
+  NetRunOptions opt;
+  opt.config = Golden("tiny-config.json");
+  opt.section = "tiny";
+  opt.weights = Golden("tiny-weights.safetensors");
+  opt.hr_tokens = 100;
+  ASSERT_EQ(opt.threads, 0);
+  RunDageNetwork({cv::Mat(120, 160, CV_8UC3, cv::Scalar(90, 120, 150)), cv::Mat(120, 160, CV_8UC3, cv::Scalar(40, 200, 10))}, opt);
+  EXPECT_EQ(at::get_num_threads(), UsableCpuCount());
+  opt.threads = 1;
+  RunDageNetwork({cv::Mat(120, 160, CV_8UC3, cv::Scalar(90, 120, 150)), cv::Mat(120, 160, CV_8UC3, cv::Scalar(40, 200, 10))}, opt);
+  EXPECT_EQ(at::get_num_threads(), 1);
 }

@@ -61,19 +61,21 @@ at::Tensor Rope2D::operator()(const at::Tensor& tokens, const at::Tensor& positi
   return at::cat({Apply1D(halves[0], py, cs_y), Apply1D(halves[1], px, cs_x)}, -1);
 }
 
-at::Tensor ChunkedAttention(const at::Tensor& q_in, const at::Tensor& k, const at::Tensor& v) {
+at::Tensor MultiHeadAttention(const at::Tensor& q_in, const at::Tensor& k, const at::Tensor& v) {
   const int64_t B = q_in.size(0), H = q_in.size(1), N = q_in.size(2), M = k.size(2), D = q_in.size(3);
+  if (CurrentGemmBackend() == GemmBackend::kOneDnn) return HeadsAttention(q_in, k, v, std::pow(double(D), -0.5));
   const at::Tensor q = q_in * std::pow(double(D), -0.5);
   const at::Tensor kt = k.transpose(-2, -1);
   const int64_t row_bytes = B * H * M * int64_t(sizeof(float));
   const int64_t chunk = std::max<int64_t>(1, g_score_budget_bytes / std::max<int64_t>(row_bytes, 1));
-  if (chunk >= N) return at::matmul(at::softmax(at::matmul(q, kt), -1), v);
+  const auto heads_side_by_side = [&](const at::Tensor& o) { return o.transpose(1, 2).reshape({B, N, H * v.size(3)}); };
+  if (chunk >= N) return heads_side_by_side(at::matmul(at::softmax(at::matmul(q, kt), -1), v));
   at::Tensor out = at::empty({B, H, N, v.size(3)}, q.options());
   for (int64_t s = 0; s < N; s += chunk) {
     const int64_t e = std::min(N, s + chunk);
     out.slice(2, s, e).copy_(at::matmul(at::softmax(at::matmul(q.slice(2, s, e), kt), -1), v));
   }
-  return out;
+  return heads_side_by_side(out);
 }
 
 SelfAttention::SelfAttention(ParamStore& p, const std::string& prefix, int64_t dim, int64_t h, bool qk_norm, double qk_eps, const Rope2D* r)
@@ -91,7 +93,7 @@ at::Tensor SelfAttention::operator()(const at::Tensor& x, const at::Tensor& pos)
   at::Tensor q = qkv_t[0], k = qkv_t[1], v = qkv_t[2];
   if (q_norm) q = (*q_norm)(q), k = (*k_norm)(k);
   if (rope) q = (*rope)(q, pos), k = (*rope)(k, pos);
-  return proj(ChunkedAttention(q, k, v).transpose(1, 2).reshape({B, N, C}));
+  return proj(MultiHeadAttention(q, k, v));
 }
 
 CrossAttention::CrossAttention(ParamStore& p, const std::string& prefix, int64_t dim, int64_t h, const Rope2D* r)
@@ -104,7 +106,7 @@ at::Tensor CrossAttention::operator()(const at::Tensor& x, const at::Tensor& ctx
   at::Tensor k = k_proj(ctx).reshape({B, M, heads, C / heads}).permute({0, 2, 1, 3});
   const at::Tensor v = v_proj(ctx).reshape({B, M, heads, C / heads}).permute({0, 2, 1, 3});
   if (rope) q = (*rope)(q, qpos), k = (*rope)(k, kpos);
-  return proj(ChunkedAttention(q, k, v).transpose(1, 2).reshape({B, N, C}));
+  return proj(MultiHeadAttention(q, k, v));
 }
 
 SelfBlock::SelfBlock(ParamStore& p, const std::string& prefix, const BlockOptions& o)

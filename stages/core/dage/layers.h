@@ -7,6 +7,7 @@
 #include <optional>
 #include <string>
 
+#include "stages/core/dage/gemm.h"
 #include "stages/core/dage/params.h"
 
 namespace dage::net {
@@ -15,7 +16,7 @@ struct Linear {
   at::Tensor w, b;
   Linear() = default;
   Linear(ParamStore& p, const std::string& prefix, int64_t in, int64_t out);
-  at::Tensor operator()(const at::Tensor& x) const { return at::linear(x, w, b); }
+  at::Tensor operator()(const at::Tensor& x) const { return LinearProduct(x, w, b); }
 };
 
 struct LayerNorm {
@@ -44,9 +45,10 @@ struct Rope2D {
   at::Tensor operator()(const at::Tensor& tokens, const at::Tensor& positions) const;
 };
 
-// softmax((q * D^-1/2) k^T) v over (B, heads, N, D), in query chunks so that no score matrix larger
-// than `max_score_bytes` exists at once (memory stays bounded at any token count).
-at::Tensor ChunkedAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v);
+// softmax((q * D^-1/2) k^T) v over (B, heads, N, D), returned as (B, N, heads * D). With oneDNN
+// (gemm.h) one head at a time; with libtorch's matmul in query chunks so that no score matrix
+// larger than the budget (bytes) exists at once. Memory stays bounded at any token count.
+at::Tensor MultiHeadAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v);
 void SetAttentionScoreBudget(int64_t bytes);
 
 struct SelfAttention {  // fused qkv projection, optional qk-norm, optional RoPE

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "base/error.h"
+#include "base/threads.h"
 #include "stages/core/dage/dage_model.h"
 #include "stages/core/dage/focal_shift.h"
 #include "stages/core/dage/reusing_allocator.h"
@@ -54,11 +55,14 @@ NetRunResult RunDageNetwork(const std::vector<cv::Mat>& frames, const NetRunOpti
       Fail(names.size() > i ? names[i] : "frame " + std::to_string(i), "has a different size from the first frame",
            "the network takes frames of one size: resize or split the input");
   }
-  if (opt.threads > 0) {
+  {
+    // libtorch's own default comes from its CPU detection, which gives 1 thread on CPUs it does not
+    // know (Debian's 1.13 on AMD family 1Ah, for one): the network then ran on one core of many.
+    const int threads = opt.threads > 0 ? opt.threads : UsableCpuCount();
     // The inter-op pool can be sized once per process, before its first use.
     static std::once_flag interop_once;
-    std::call_once(interop_once, [&] { at::set_num_interop_threads(opt.threads); });
-    at::set_num_threads(opt.threads);
+    std::call_once(interop_once, [&] { at::set_num_interop_threads(threads); });
+    at::set_num_threads(threads);
   }
   const NetConfig cfg = LoadNetConfig(opt.config, opt.section);
   DageModel model(cfg, ParamStore::FromCheckpoint(opt.weights));

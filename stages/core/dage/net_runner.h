@@ -15,7 +15,7 @@ struct NetRunOptions {
   std::string config, section = "full", weights;
   int hr_tokens = 3600;      // HR token budget
   std::string device = "cpu";
-  int threads = 0;           // 0 = libtorch's default
+  int threads = 0;           // 0 = every CPU the process may run on (not libtorch's default: see net_runner.cc)
   double known_fx_px = 0;    // > 0: the focal in pixels of the input frames; only the shift is solved
 };
 
