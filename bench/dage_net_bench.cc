@@ -8,16 +8,23 @@
 // oneDNN's products (gemm.h), which is what `dage` runs.
 // Runs on every CPU of the process (as `dage` does; libtorch's own default is 1 thread on CPUs
 // its detection does not know). Peak memory is the process's high-water mark, reset before each configuration
-// (/proc/self/clear_refs), so configurations may run in one process.
+// (/proc/self/clear_refs), so configurations may run in one process. Each configuration also
+// reports the GFLOP/s of a plain product of its shape measured just before it
+// (GFLOPs_gemm_reference) and, where ../shared/dage/README.md has one, the official code's figure
+// (huge pages) and our ratio to it.
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <fstream>
 #include <memory>
 #include <optional>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "stages/core/dage/dage_model.h"
 #include "base/threads.h"
@@ -78,6 +85,51 @@ Flops EstimateFlops(const NetConfig& c, int N, int h, int w, int H, int W) {
 
 std::string ConfigPath() { return std::string(DAGE_BENCH_SHARED_DIR) + "/dage/tiny-config.json"; }
 
+// The official code's CPU figures, read from the table of ../shared/dage/README.md
+// ("| frames | HR tokens | forward, default allocator | forward, huge pages | GFLOP | peak RSS |").
+struct OfficialFigure {
+  int frames = 0, tokens = 0;
+  double huge_pages_s = 0, peak_gib = 0;
+};
+std::vector<OfficialFigure> OfficialFigures() {
+  std::vector<OfficialFigure> out;
+  std::ifstream in(std::string(DAGE_BENCH_SHARED_DIR) + "/dage/README.md");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("| ", 0) != 0) continue;
+    std::vector<std::string> cells;
+    std::stringstream ss(line.substr(1));
+    for (std::string c; std::getline(ss, c, '|');) cells.push_back(c);
+    if (cells.size() < 6) continue;
+    OfficialFigure f;
+    if (std::sscanf(cells[0].c_str(), "%d", &f.frames) != 1 || std::sscanf(cells[1].c_str(), "%d", &f.tokens) != 1) continue;
+    std::sscanf(cells[3].c_str(), "%lf", &f.huge_pages_s);
+    std::sscanf(cells[5].c_str(), "%lf", &f.peak_gib);
+    if (f.huge_pages_s > 0) out.push_back(f);
+  }
+  return out;
+}
+// The official figure at these tokens and the largest frame count up to N (its table stops at 4).
+std::optional<OfficialFigure> OfficialFor(int N, int tokens) {
+  std::optional<OfficialFigure> best;
+  for (const auto& f : OfficialFigures())
+    if (f.tokens == tokens && f.frames <= N && (!best || f.frames > best->frames)) best = f;
+  return best;
+}
+
+// GFLOP/s of the (tokens, 1024) x (1024, 4096) product (the MLP's first layer) through the
+// backend the variant uses, measured right before the forward: a slow machine shows here too.
+double ReferenceGemmGflops(int64_t tokens) {
+  const at::Tensor a = at::randn({tokens, 1024}), w = at::randn({4096, 1024}), none;
+  double best = 1e30;
+  for (int i = 0; i < 5; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(LinearProduct(a, w, none));
+    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return 2.0 * tokens * 1024 * 4096 / best / 1e9;
+}
+
 DageModel& FullModel() {
   static std::unique_ptr<DageModel> model;
   if (!model) model = std::make_unique<DageModel>(LoadNetConfig(ConfigPath(), "full"), ParamStore::Random(1234));
@@ -94,6 +146,7 @@ void BM_DageForward(benchmark::State& state) {
   const StreamSizes sz = ComputeStreamSizes(640, 480, budget);
   at::Tensor lr = at::randint(0, 256, {N, sz.lr_height, sz.lr_width, 3}, at::kByte);
   at::Tensor hr = at::randint(0, 256, {N, sz.hr_height(), sz.hr_width(), 3}, at::kByte);
+  const double gemm_gflops = ReferenceGemmGflops(1 + sz.hr_rows * sz.hr_cols);
   ResetPeakRss();
   StageTimes t;
   for (auto _ : state) {
@@ -103,6 +156,7 @@ void BM_DageForward(benchmark::State& state) {
   }
   SetGemmBackend(GemmBackend::kOneDnn);
   state.counters["reusing_allocator"] = reuse;
+  state.counters["GFLOPs_gemm_reference"] = gemm_gflops;
   state.counters["onednn_products"] = variant >= 2;
   const double iters = double(state.iterations());
   const Flops f = EstimateFlops(m.config(), N, sz.lr_height / 14, sz.lr_width / 14, sz.hr_rows, sz.hr_cols);
@@ -116,6 +170,14 @@ void BM_DageForward(benchmark::State& state) {
   state.counters["GFLOPs_hr"] = f.hr * N / (t.hr_stream / iters) / 1e9;
   state.counters["GFLOPs_heads"] = f.heads * N / (t.heads / iters) / 1e9;
   state.counters["peak_rss_GiB"] = PeakRssGiB();
+  const double total = (t.lr_stream + t.hr_stream + t.heads + t.metric + t.post) / iters / N;
+  if (const auto off = OfficialFor(N, sz.hr_rows * sz.hr_cols)) {
+    state.counters["official_frames"] = off->frames;
+    state.counters["official_s_per_frame"] = off->huge_pages_s / off->frames;
+    state.counters["official_peak_rss_GiB"] = off->peak_gib;
+    state.counters["ratio_to_official_time"] = total / (off->huge_pages_s / off->frames);
+    if (off->frames == N) state.counters["ratio_to_official_peak"] = PeakRssGiB() / off->peak_gib;
+  }
 }
 BENCHMARK(BM_DageForward)
     ->ArgsProduct({{4, 8}, {1200, 3600}, {0, 1, 2}})
