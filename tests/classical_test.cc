@@ -573,7 +573,7 @@ TEST_P(ClassicalRobovision, RegistersTheRingWithRigIntrinsics) {
   RecordProperty("registered", reg);
   RecordProperty("centre_rmse_rel_radius", std::to_string(tm.ate_rmse / radius));
   EXPECT_GE(reg, 10);
-  EXPECT_LT(tm.ate_rmse, 0.02 * radius);
+  EXPECT_LE(tm.ate_rmse, 0.01 * radius);
 }
 
 // With the rig's poses given (--poses CAPTURE), the whole pipeline makes a dense cloud that is

@@ -187,6 +187,14 @@ bool RetryWithCovariantFeatures(const std::vector<Frame>& frames, const Classica
     return false;
   FeatureOptions fo = opt.features;
   fo.estimate_affine_shape = fo.domain_size_pooling = true;
+  // The retry's sets are a few dozen views at most, each linked to fewer than three others: a
+  // larger budget than the first pass's buys correspondences on the few pairs there are (on the
+  // Robovision capture that retries, 8000 -> 16000 keypoints moved the cameras 2.26 -> 1.51 mm).
+  // Only with known focal lengths, as the model-guided pass below: with a self-calibrated focal
+  // the mapper's registrations, not the pairs, are what limits such a set, and there the same
+  // capture's models came apart (4 of 12 frames against 10 of 12 with the first pass's budget;
+  // its verified pairs were the same neighbours and views two apart either way).
+  if (plan.focal_known) fo.max_features = opt.features.covariant_retry_max_features;
   fo.min_features_per_megapixel = std::numeric_limits<double>::infinity();  // target: max_features / 2
   std::vector<ImageFeatures> covariant = ExtractEveryFrame(frames, fo, "covariant features");
   std::vector<VerifiedPair> v = plan.Match(plan.MatchingFeatures(covariant), plan.pairs, opt.matching);

@@ -21,6 +21,7 @@ struct FeatureOptions {
   int dsp_num_scales = 10;
   bool covariant_retry = true;
   double covariant_retry_below_degree = 3.0;
+  int covariant_retry_max_features = 16000;
   template <class V> void Visit(V&& v) {
     DAGE_OPTION(max_features, "count", "SIFT keypoints kept per image (strongest first)");
     DAGE_OPTION(contrast_threshold, "", "OpenCV SIFT contrast threshold (lower finds more on weak texture)");
@@ -35,8 +36,10 @@ struct FeatureOptions {
     DAGE_OPTION(dsp_max_scale, "", "Domain-size pooling: the largest patch size, relative to the keypoint's own");
     DAGE_OPTION(dsp_num_scales, "count", "Domain-size pooling: patch sizes pooled");
     DAGE_OPTION(covariant_retry, "",
-                "A small exhaustive set whose verified pairs link each view with fewer than covariant_retry_below_degree others is matched again with affine-covariant DSP-SIFT (up to max_features / 2 per image); the matching with more verified pairs is kept");
+                "A small exhaustive set whose verified pairs link each view with fewer than covariant_retry_below_degree others is matched again with affine-covariant DSP-SIFT; the matching with more verified pairs is kept");
     DAGE_OPTION(covariant_retry_below_degree, "pairs per view", "Covariant retry: mean number of verified pairs per view below which it runs");
+    DAGE_OPTION(covariant_retry_max_features, "count",
+                "Covariant retry with known focal lengths: keypoints kept per image (the adaptive detection aims at half of it; with a self-calibrated focal the retry keeps max_features); the retry's sets are small and thinly linked, where every correspondence counts");
   }
 };
 
