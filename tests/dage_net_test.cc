@@ -626,8 +626,11 @@ TEST(DageNet, OneDnnProductsEqualLibtorchs) {
   auto reference = [&](const at::Tensor& qq, const at::Tensor& kk, const at::Tensor& vv) {
     return at::matmul(at::softmax(at::matmul(qq, kk.transpose(-2, -1)) * scale, -1), vv).transpose(1, 2).reshape({B, qq.size(2), H * D});
   };
-  EXPECT_TRUE(HeadsAttention(q, k_self, v_self, scale).allclose(reference(q, k_self, v_self), 1e-4, 1e-5));
-  EXPECT_TRUE(HeadsAttention(q, k, v, scale).allclose(reference(q, k, v), 1e-4, 1e-5));
+  const int64_t whole = int64_t(1) << 30, seven_rows = 7 * M * int64_t(sizeof(float));
+  EXPECT_TRUE(HeadsAttention(q, k_self, v_self, scale, whole).allclose(reference(q, k_self, v_self), 1e-4, 1e-5));
+  EXPECT_TRUE(HeadsAttention(q, k, v, scale, whole).allclose(reference(q, k, v), 1e-4, 1e-5));
+  // Blocks of 7 query rows (the last one shorter) give the same as the whole head.
+  EXPECT_TRUE(HeadsAttention(q, k, v, scale, seven_rows).allclose(reference(q, k, v), 1e-4, 1e-5));
   // The libtorch path of the layer (chunked scores) gives the same as the oneDNN one.
   SetGemmBackend(GemmBackend::kLibtorch);
   SetAttentionScoreBudget(1 << 20);

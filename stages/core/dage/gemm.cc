@@ -2,6 +2,7 @@
 
 #include <dnnl.h>
 
+#include <algorithm>
 #include <atomic>
 #include <vector>
 #include <stdexcept>
@@ -46,7 +47,7 @@ at::Tensor LinearProduct(const at::Tensor& x, const at::Tensor& w, const at::Ten
   return out;
 }
 
-at::Tensor HeadsAttention(const at::Tensor& q_in, const at::Tensor& k_in, const at::Tensor& v_in, double scale) {
+at::Tensor HeadsAttention(const at::Tensor& q_in, const at::Tensor& k_in, const at::Tensor& v_in, double scale, int64_t max_score_bytes) {
   const int64_t B = q_in.size(0), H = q_in.size(1), N = q_in.size(2), M = k_in.size(2), D = q_in.size(3), Dv = v_in.size(3);
   if (!UsesOneDnn(q_in)) {
     const at::Tensor o = at::matmul(at::softmax(at::matmul(q_in * scale, k_in.transpose(-2, -1)), -1), v_in);
@@ -55,18 +56,24 @@ at::Tensor HeadsAttention(const at::Tensor& q_in, const at::Tensor& k_in, const 
   const at::Tensor q = RowsDense(q_in), k = RowsDense(k_in), v = RowsDense(v_in);
   at::Tensor out = at::empty({B, N, H * Dv}, q.options());
   if (B * H * N == 0) return out;
-  at::Tensor scores = at::empty({N, M}, q.options()), probs = at::empty({N, M}, q.options());
+  // Query rows per block: the whole head unless its scores would exceed the budget.
+  const int64_t rows = std::clamp<int64_t>(max_score_bytes / std::max<int64_t>(M * int64_t(sizeof(float)), 1), 1, N);
+  at::Tensor scores = at::empty({rows, M}, q.options()), probs = at::empty({rows, M}, q.options());
   const float* qp = q.data_ptr<float>();
   const float* kp = k.data_ptr<float>();
   const float* vp = v.data_ptr<float>();
   float* op = out.data_ptr<float>();
   for (int64_t bi = 0; bi < B; ++bi) {
     for (int64_t h = 0; h < H; ++h) {
-      Sgemm('N', 'T', N, M, D, float(scale), qp + bi * q.stride(0) + h * q.stride(1), q.stride(2), kp + bi * k.stride(0) + h * k.stride(1),
-            k.stride(2), 0.0f, scores.data_ptr<float>(), M);
-      at::_softmax_out(probs, scores, 1, false);
-      Sgemm('N', 'N', N, Dv, M, 1.0f, probs.data_ptr<float>(), M, vp + bi * v.stride(0) + h * v.stride(1), v.stride(2), 0.0f,
-            op + bi * N * H * Dv + h * Dv, H * Dv);
+      for (int64_t r0 = 0; r0 < N; r0 += rows) {
+        const int64_t n = std::min(rows, N - r0);
+        at::Tensor s = scores.narrow(0, 0, n), p = probs.narrow(0, 0, n);
+        Sgemm('N', 'T', n, M, D, float(scale), qp + bi * q.stride(0) + h * q.stride(1) + r0 * q.stride(2), q.stride(2),
+              kp + bi * k.stride(0) + h * k.stride(1), k.stride(2), 0.0f, s.data_ptr<float>(), M);
+        at::_softmax_out(p, s, 1, false);
+        Sgemm('N', 'N', n, Dv, M, 1.0f, p.data_ptr<float>(), M, vp + bi * v.stride(0) + h * v.stride(1), v.stride(2), 0.0f,
+              op + (bi * N + r0) * H * Dv + h * Dv, H * Dv);
+      }
     }
   }
   return out;

@@ -25,7 +25,7 @@ at::Tensor LinearProduct(const at::Tensor& x, const at::Tensor& w, const at::Ten
 
 // softmax(scale q k^T) v for q (B, H, N, D), k (B, H, M, D), v (B, H, M, Dv), returned as
 // (B, N, H * Dv): the heads side by side, the layout the output projection reads. One head's
-// (N, M) score matrix exists at a time.
-at::Tensor HeadsAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale);
+// scores exist at a time, in blocks of query rows of at most max_score_bytes.
+at::Tensor HeadsAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale, int64_t max_score_bytes);
 
 }  // namespace dage::net

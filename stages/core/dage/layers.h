@@ -46,8 +46,9 @@ struct Rope2D {
 };
 
 // softmax((q * D^-1/2) k^T) v over (B, heads, N, D), returned as (B, N, heads * D). With oneDNN
-// (gemm.h) one head at a time; with libtorch's matmul in query chunks so that no score matrix
-// larger than the budget (bytes) exists at once. Memory stays bounded at any token count.
+// (gemm.h) one head at a time, with libtorch's matmul all heads at once; both in blocks of query
+// rows so that no score matrix larger than the budget (bytes) exists at once. Memory stays
+// bounded at any token count.
 at::Tensor MultiHeadAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v);
 void SetAttentionScoreBudget(int64_t bytes);
 
