@@ -1,7 +1,6 @@
 #include "base/threads.h"
 
 #include <omp.h>
-#include <sched.h>
 
 #include <algorithm>
 #include <atomic>
@@ -22,10 +21,7 @@ void SetWorkerThreads(int n) {
 
 int WorkerThreads() { return g_threads; }
 
-int UsableCpuCount() {
-  cpu_set_t set;
-  if (sched_getaffinity(0, sizeof(set), &set) == 0) return std::max(1, CPU_COUNT(&set));
-  return std::max(1, omp_get_num_procs());
-}
+// libgomp counts the CPUs of the process's affinity mask.
+int UsableCpuCount() { return std::max(1, omp_get_num_procs()); }
 
 }  // namespace dage

@@ -163,20 +163,21 @@ void BM_DageForward(benchmark::State& state) {
   state.counters["s_per_frame_lr"] = t.lr_stream / iters / N;
   state.counters["s_per_frame_hr"] = t.hr_stream / iters / N;
   state.counters["s_per_frame_heads"] = t.heads / iters / N;
-  state.counters["s_per_frame_total"] = (t.lr_stream + t.hr_stream + t.heads + t.metric + t.post) / iters / N;
+  const double total = (t.lr_stream + t.hr_stream + t.heads + t.metric + t.post) / iters / N;
+  state.counters["s_per_frame_total"] = total;
   state.counters["hr_tokens"] = sz.hr_rows * sz.hr_cols;
   state.counters["GFLOP_per_frame"] = (f.lr + f.hr + f.heads) / 1e9;
   state.counters["GFLOPs_lr"] = f.lr * N / (t.lr_stream / iters) / 1e9;
   state.counters["GFLOPs_hr"] = f.hr * N / (t.hr_stream / iters) / 1e9;
   state.counters["GFLOPs_heads"] = f.heads * N / (t.heads / iters) / 1e9;
-  state.counters["peak_rss_GiB"] = PeakRssGiB();
-  const double total = (t.lr_stream + t.hr_stream + t.heads + t.metric + t.post) / iters / N;
+  const double peak_gib = PeakRssGiB();
+  state.counters["peak_rss_GiB"] = peak_gib;
   if (const auto off = OfficialFor(N, sz.hr_rows * sz.hr_cols)) {
     state.counters["official_frames"] = off->frames;
     state.counters["official_s_per_frame"] = off->huge_pages_s / off->frames;
     state.counters["official_peak_rss_GiB"] = off->peak_gib;
     state.counters["ratio_to_official_time"] = total / (off->huge_pages_s / off->frames);
-    if (off->frames == N) state.counters["ratio_to_official_peak"] = PeakRssGiB() / off->peak_gib;
+    if (off->frames == N) state.counters["ratio_to_official_peak"] = peak_gib / off->peak_gib;
   }
 }
 BENCHMARK(BM_DageForward)

@@ -1,7 +1,5 @@
 #include "stages/core/core_stage.h"
 
-#include <omp.h>
-
 #include <algorithm>
 
 #include "base/error.h"
@@ -169,7 +167,7 @@ class CoreStage : public Stage {
   ChunkedRunSetup ChunkSetup(const StageContext& ctx) const {
     ChunkedRunSetup setup{ctx.work_dir, ctx.out_dir, o_.type == "dage"};
     if (o_.type == "classical") {
-      setup.workers = WorkerThreads() > 0 ? WorkerThreads() : omp_get_num_procs();
+      setup.workers = WorkerThreads() > 0 ? WorkerThreads() : UsableCpuCount();
       setup.threads_each = 1;
     }
     return setup;

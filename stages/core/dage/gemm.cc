@@ -22,8 +22,6 @@ void Sgemm(char transa, char transb, int64_t m, int64_t n, int64_t k, float alph
                              std::to_string(k) + " by " + std::to_string(k) + "x" + std::to_string(n) + " product");
 }
 
-bool UsesOneDnn(const at::Tensor& t) { return g_backend.load() == GemmBackend::kOneDnn && t.is_cpu() && t.scalar_type() == at::kFloat; }
-
 // A view whose last dimension is dense, so that each (b, h) slice is a row-major matrix with a
 // row stride of stride(2).
 at::Tensor RowsDense(const at::Tensor& t) { return t.stride(-1) == 1 ? t : t.contiguous(); }
@@ -31,6 +29,7 @@ at::Tensor RowsDense(const at::Tensor& t) { return t.stride(-1) == 1 ? t : t.con
 
 void SetGemmBackend(GemmBackend backend) { g_backend.store(backend); }
 GemmBackend CurrentGemmBackend() { return g_backend.load(); }
+bool UsesOneDnn(const at::Tensor& t) { return g_backend.load() == GemmBackend::kOneDnn && t.is_cpu() && t.scalar_type() == at::kFloat; }
 
 at::Tensor LinearProduct(const at::Tensor& x, const at::Tensor& w, const at::Tensor& b) {
   if (!UsesOneDnn(x) || w.scalar_type() != at::kFloat) return at::linear(x, w, b);
@@ -49,10 +48,7 @@ at::Tensor LinearProduct(const at::Tensor& x, const at::Tensor& w, const at::Ten
 
 at::Tensor HeadsAttention(const at::Tensor& q_in, const at::Tensor& k_in, const at::Tensor& v_in, double scale, int64_t max_score_bytes) {
   const int64_t B = q_in.size(0), H = q_in.size(1), N = q_in.size(2), M = k_in.size(2), D = q_in.size(3), Dv = v_in.size(3);
-  if (!UsesOneDnn(q_in)) {
-    const at::Tensor o = at::matmul(at::softmax(at::matmul(q_in * scale, k_in.transpose(-2, -1)), -1), v_in);
-    return o.transpose(1, 2).reshape({B, N, H * Dv});
-  }
+  TORCH_CHECK(UsesOneDnn(q_in) && UsesOneDnn(k_in) && UsesOneDnn(v_in), "HeadsAttention takes fp32 CPU tensors with the oneDNN backend");
   const at::Tensor q = RowsDense(q_in), k = RowsDense(k_in), v = RowsDense(v_in);
   at::Tensor out = at::empty({B, N, H * Dv}, q.options());
   if (B * H * N == 0) return out;

@@ -19,13 +19,16 @@ enum class GemmBackend {
 };
 void SetGemmBackend(GemmBackend backend);
 GemmBackend CurrentGemmBackend();
+// Whether the products of t go through oneDNN: the oneDNN backend, and an fp32 CPU tensor.
+bool UsesOneDnn(const at::Tensor& t);
 
 // x (..., K) times w^T (w is (N, K), as nn.Linear stores it) plus b (N): (..., N).
 at::Tensor LinearProduct(const at::Tensor& x, const at::Tensor& w, const at::Tensor& b);
 
 // softmax(scale q k^T) v for q (B, H, N, D), k (B, H, M, D), v (B, H, M, Dv), returned as
 // (B, N, H * Dv): the heads side by side, the layout the output projection reads. One head's
-// scores exist at a time, in blocks of query rows of at most max_score_bytes.
+// scores exist at a time, in blocks of query rows of at most max_score_bytes. Only for tensors
+// that UsesOneDnn; MultiHeadAttention (layers.h) chooses between it and libtorch's products.
 at::Tensor HeadsAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v, double scale, int64_t max_score_bytes);
 
 }  // namespace dage::net

@@ -63,7 +63,7 @@ at::Tensor Rope2D::operator()(const at::Tensor& tokens, const at::Tensor& positi
 
 at::Tensor MultiHeadAttention(const at::Tensor& q_in, const at::Tensor& k, const at::Tensor& v) {
   const int64_t B = q_in.size(0), H = q_in.size(1), N = q_in.size(2), M = k.size(2), D = q_in.size(3);
-  if (CurrentGemmBackend() == GemmBackend::kOneDnn) return HeadsAttention(q_in, k, v, std::pow(double(D), -0.5), g_score_budget_bytes);
+  if (UsesOneDnn(q_in)) return HeadsAttention(q_in, k, v, std::pow(double(D), -0.5), g_score_budget_bytes);
   const at::Tensor q = q_in * std::pow(double(D), -0.5);
   const at::Tensor kt = k.transpose(-2, -1);
   const int64_t row_bytes = B * H * M * int64_t(sizeof(float));
