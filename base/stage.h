@@ -57,6 +57,9 @@ class Stage {
   // ctx.work_dir instead of computing them (empty: the stage is one unit, Run). Read after the
   // earlier stages are done; the count may depend on their outputs (frames ingested).
   virtual std::vector<WorkPhase> Phases(const StageContext& /*ctx*/) { return {}; }
+  // True when later stages' Phases() count this stage's outputs (ingest: the frames), so a
+  // cluster run can submit the units of the stages after it only once it is done.
+  virtual bool ShapesLaterUnits() const { return false; }
   // Computes unit `unit` (0-based) of phase `phase` of Phases() into ctx.work_dir.
   virtual void RunUnit(const StageContext& ctx, const std::string& phase, int unit) {
     (void)ctx, (void)unit;

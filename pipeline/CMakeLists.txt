@@ -3,7 +3,7 @@ target_link_libraries(dage_workspace PUBLIC dage_scene)
 if(DAGE_FUZZ)
   return()
 endif()
-add_library(dage_pipeline pipeline.cc stage_registry.cc commands.cc cli_options.cc units.cc slurm_executor.cc makespan.cc)
+add_library(dage_pipeline pipeline.cc stage_plan.cc stage_registry.cc commands.cc cli_options.cc units.cc slurm_executor.cc makespan.cc)
 target_link_libraries(dage_pipeline PUBLIC dage_workspace dage_datasets dage_ingest dage_core_stage dage_refine dage_fuse dage_mesh_stage
   dage_export_stage dage_eval_stage PRIVATE dage_eval spdlog::spdlog CLI11::CLI11)
 if(DAGE_WITH_TORCH)

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <filesystem>
 #include <functional>
+#include <random>
 
 #include "base/atomic_file.h"
 #include "base/content_hash.h"
@@ -13,6 +14,7 @@
 #include "base/progress.h"
 #include "pipeline/cli_options.h"
 #include "pipeline/slurm_executor.h"
+#include "pipeline/stage_plan.h"
 #include "pipeline/stage_registry.h"
 #include "pipeline/units.h"
 #include "pipeline/workspace.h"
@@ -33,42 +35,6 @@ int StageIndex(const StageList& stages, const std::string& s) {
   std::string names;
   for (const auto& st : stages) names += (names.empty() ? "" : ", ") + st->Name();
   Fail("--from/--until", "unknown stage '" + s + "'", "use one of " + names);
-}
-
-// The file or folder a path option names: "DIR?every=4" names DIR (the query is an option of
-// the reader and stays in the options JSON).
-std::string PathPart(const std::string& value) { return value.substr(0, value.find('?')); }
-
-struct StageKey {
-  std::string key;
-  nlohmann::json options;  // as recorded in the manifest (paths made absolute)
-  nlohmann::json inputs;   // "Section.field" -> digest of what it names
-};
-
-StageKey ComputeKey(Stage& stage, const std::string& upstream, FileHashCache& cache) {
-  StageKey k;
-  k.options = nlohmann::json::object();
-  k.inputs = nlohmann::json::object();
-  nlohmann::json keyed = nlohmann::json::object();
-  for (const auto& sec : stage.Options()) {
-    nlohmann::json recorded = sec.ToJson(), hashed = recorded;
-    for (const auto& f : sec.fields) {
-      if (!f.IsPath()) continue;
-      const std::string value = *std::get<std::string*>(f.ref);
-      const std::string path = PathPart(value);
-      // The contents enter the key, not the name: the same file elsewhere is the same input.
-      const std::string digest = HashPathContents(path, &cache);
-      k.inputs[sec.name + "." + f.name] = digest;
-      hashed[f.name] = value.empty() ? "" : digest + value.substr(path.size());
-      if (!path.empty()) recorded[f.name] = fs::absolute(path).lexically_normal().string() + value.substr(path.size());
-    }
-    k.options[sec.name] = recorded;
-    keyed[sec.name] = hashed;
-  }
-  const nlohmann::json src = {{"stage", stage.Name()}, {"algorithm_version", stage.AlgorithmVersion()}, {"program_version", ProgramVersion()},
-                              {"options", keyed}, {"upstream", upstream}};
-  k.key = HashBytes(src.dump());
-  return k;
 }
 
 // Runs fn into "<stage>.partial" and swaps it in for "<stage>" when it succeeds, so a stage's
@@ -108,6 +74,24 @@ void LoadRecordedOptions(const std::string& workspace, PipelineOptions& opt) {
   }
 }
 
+namespace {
+
+// The stages a cluster run submits at once, from stages[first] (which must run) on: up to
+// `until`, and no further than a stage whose outputs later stages split their units by, when
+// that stage has to run first.
+int ChainEnd(const StageList& stages, int first, int until) {
+  int last = first;
+  while (last < until && !stages[last]->ShapesLaterUnits()) ++last;
+  return last;
+}
+
+std::string RunToken() {
+  std::random_device rd;
+  return std::to_string(rd()) + std::to_string(rd());
+}
+
+}  // namespace
+
 std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& run) {
   if (run.workspace.empty()) Fail("-o", "no workspace folder given", "pass -o WS");
   StageList stages = MakeStages(opt);
@@ -122,8 +106,6 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
   Workspace ws(run.workspace);
   bool slurm_probed = false;  // the nodes were shown to see the workspace
   std::vector<StageOutcome> outcomes;
-  std::string upstream;         // digest of the outputs of the earlier stages that ran
-  std::string prediction_dir;   // the latest prediction.json written by an earlier stage
   bool upstream_changes = false;  // dry run: an earlier stage would run, so its outputs change
   for (int si = 0; si <= until; ++si) {
     Stage& stage = *stages[si];
@@ -141,37 +123,71 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
       outcomes.push_back(out);
       continue;
     }
-    const StageKey key = ComputeKey(stage, upstream, ws.HashCache());
-    const bool current = !upstream_changes && ws.IsUpToDate(name, key.key);
-    const bool reusable = run.reuse_earlier_stages && ws.Status(name) == "done";
-    if (si < from && (current || (reusable && !upstream_changes))) {
+    const StageKey key = ComputeStageKey(stage, UpstreamDigest(stages, si, ws), ws.HashCache());
+    if (!upstream_changes && StageIsCurrent(ws, name, key.key, si >= from, run.reuse_earlier_stages)) {
       out.status = "up-to-date";
     } else if (run.dry_run) {
       out.status = "would-run";
       upstream_changes = true;
+    } else if (run.executor == "slurm") {
+      // This stage and the ones after it, as far as their units can be counted now, wait in the
+      // cluster's queue at once: each stage's planning unit runs after the stage before it.
+      const int last = ChainEnd(stages, si, until);
+      if (!slurm_probed) {
+        try {
+          ProbeSlurmWorkspace(ws.Root(), run.slurm);
+        } catch (const Error& e) {
+          ws.MarkFailed(name, e.what());
+          throw;
+        }
+      }
+      slurm_probed = true;
+      nlohmann::json options = nlohmann::json::object();
+      for (const auto& sec : AllOptionSections(opt)) options[sec.name] = sec.ToJson();
+      const std::string token = RunToken();
+      std::vector<ChainStage> chain;
+      for (int j = si; j <= last; ++j) {
+        Stage& st = *stages[j];
+        if (!st.Enabled()) {
+          if (ws.Status(st.Name()) != "skipped") {
+            std::error_code ec;
+            fs::remove_all(ws.Dir(st.Name()), ec);
+            ws.MarkSkipped(st.Name(), "not requested");
+          }
+          continue;
+        }
+        UnitPlan plan;
+        plan.stage = st.Name();
+        plan.workspace = ws.Root();
+        plan.options = options;
+        plan.token = token;
+        plan.forced = j >= from;
+        plan.reuse_earlier = run.reuse_earlier_stages;
+        // The first stage's inputs are all there: the driver plans it, and submits only the
+        // units an earlier run did not finish. The others are planned on the cluster.
+        if (j == si) CompleteUnitPlan(plan, stages, j, ws);
+        else WriteUnitPlan(plan);
+        StageContext ctx{ws.Root(), "", "", ""};
+        chain.push_back({st.Name(), st.Phases(ctx)});
+      }
+      const std::vector<StageOutcome> ran = RunChainOnSlurm(chain, ws.Root(), token, run.slurm);
+      ws = Workspace(run.workspace);
+      for (int j = si; j <= last; ++j)
+        if (!stages[j]->Enabled()) outcomes.push_back({stages[j]->Name(), "skipped", 0});
+        else
+          for (const auto& o : ran)
+            if (o.stage == stages[j]->Name()) outcomes.push_back(o);
+      si = last;
+      continue;
     } else {
       spdlog::info("stage {}: running", name);
       SetFaultStage(name);
       const auto t0 = std::chrono::steady_clock::now();
-      StageContext ctx{ws.Root(), "", prediction_dir, ""};
-      // Scratch of this key only: scratch of other options cannot be resumed into this run.
-      const std::string work_root = ws.Dir(name) + ".work";
-      ctx.work_dir = work_root + "/" + key.key.substr(0, 16);
-      {
-        std::error_code ec;
-        if (fs::exists(work_root))
-          for (const auto& e : fs::directory_iterator(work_root, ec))
-            if (e.path().string() != ctx.work_dir) fs::remove_all(e.path(), ec);
-      }
+      StageContext ctx{ws.Root(), "", PredictionDirBefore(stages, si, ws), PrepareStageWorkDir(ws.Root(), name, key.key)};
       try {
         RunIntoStageDir(ws, name, [&](const std::string& dir) {
           ctx.out_dir = dir;
-          if (run.executor == "local") return stage.Run(ctx);
-          if (!slurm_probed) ProbeSlurmWorkspace(ws.Root(), run.slurm);
-          slurm_probed = true;
-          nlohmann::json options = nlohmann::json::object();
-          for (const auto& sec : AllOptionSections(opt)) options[sec.name] = sec.ToJson();
-          RunStageOnSlurm(stage, UnitPlan{name, key.key, ws.Root(), dir, prediction_dir, ctx.work_dir, options}, run.slurm);
+          stage.Run(ctx);
         });
       } catch (const Error& e) {
         ws.MarkFailed(name, e.what());
@@ -182,15 +198,13 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
       const nlohmann::json units = CollectUnitRecords(ctx.work_dir);
       {
         std::error_code ec;
-        fs::remove_all(work_root, ec);
+        fs::remove_all(StageWorkRoot(ws.Root(), name), ec);
       }
       out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       ws.MarkDone(name, key.key, key.options, key.inputs, ListStageFiles(ws.Root(), name), out.seconds, units);
       out.status = "ran";
     }
     outcomes.push_back(out);
-    upstream += "|" + name + ":" + ws.OutputDigest(name);
-    if (fs::exists(ws.Dir(name) + "/prediction.json")) prediction_dir = ws.Dir(name);
   }
   // Stages after --until keep their records but will re-check their keys on the next run.
   return outcomes;

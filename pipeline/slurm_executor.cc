@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -14,6 +15,10 @@
 #include "base/atomic_file.h"
 #include "base/error.h"
 #include "base/progress.h"
+#include "pipeline/pipeline.h"
+#include "pipeline/stage_plan.h"
+#include "pipeline/workspace.h"
+#include "scene/json_utils.h"
 
 namespace dage {
 namespace fs = std::filesystem;
@@ -72,93 +77,152 @@ std::string ArraySpec(const std::vector<int>& idx) {
   return s;
 }
 
-struct PhaseJobs {
-  std::string name;  // "finish": the stage's Run
+// One job (array) of the chain: a stage's planning, one of its phases, or its finish.
+struct ChainJob {
+  int stage = 0;      // index into the chain
+  std::string phase;  // "plan", a phase of Stage::Phases, "finish"
   int units = 1;
-  long job = 0;                // the job (array) now submitted for the missing units
-  std::vector<int> failures;   // per unit: tasks that ended without its record
+  long job = 0;               // the job (array) now submitted for the missing units
+  std::vector<int> failures;  // per unit: tasks that ended without its result
 };
 
-class SlurmStageRun {
+class SlurmChainRun {
  public:
-  SlurmStageRun(Stage& stage, const UnitPlan& plan, const SlurmOptions& opt) : stage_(stage), plan_(plan), opt_(opt) {}
+  SlurmChainRun(const std::vector<ChainStage>& chain, const std::string& workspace, const std::string& token, const SlurmOptions& opt)
+      : chain_(chain), workspace_(workspace), token_(token), opt_(opt), plans_(chain.size()) {
+    for (int c = 0; c < int(chain_.size()); ++c) {
+      fs::create_directories(StageWorkRoot(workspace_, chain_[c].stage) + "/logs");
+      jobs_.push_back({c, "plan", 1, 0, {0}});
+      for (const auto& p : chain_[c].phases) jobs_.push_back({c, p.name, p.units, 0, std::vector<int>(p.units, 0)});
+      jobs_.push_back({c, "finish", 1, 0, {0}});
+    }
+  }
+
+  // The stage of the first job not done: the one a failure is recorded against.
+  const std::string& CurrentStage() const { return chain_[jobs_[std::min(current_, int(jobs_.size()) - 1)].stage].stage; }
 
   void Run() {
-    const StageContext ctx{plan_.workspace, plan_.out_dir, plan_.prediction_dir, plan_.work_dir};
-    for (const auto& p : stage_.Phases(ctx)) phases_.push_back({p.name, p.units, 0, std::vector<int>(p.units, 0)});
-    phases_.push_back({"finish", 1, 0, {0}});
-    fs::create_directories(plan_.work_dir + "/logs");
     SubmitFrom(0);
     std::string last_status;
-    // The first phase with units not done. Records are never removed while the stage runs, so it
-    // only moves forward: the phases before it are not checked again on every poll.
-    int k = 0;
+    // The first job with units not done. Results are never removed while the chain runs, so it
+    // only moves forward: the jobs before it are not checked again on every poll.
     while (true) {
-      if (Progress::InterruptRequested()) {
-        CancelFrom(0);
-        Fail(plan_.workspace, "interrupted; the stage's Slurm jobs are cancelled", "re-run the same command to resume (finished units are kept)");
-      }
-      while (k < int(phases_.size()) && Missing(k).empty()) ++k;
-      if (k == int(phases_.size())) return;
-      PhaseJobs& ph = phases_[k];
-      if (ph.job != 0 && InQueue(ph.job)) {
-        const std::string status = Status(k);
+      if (Progress::InterruptRequested())
+        Fail(workspace_, "interrupted; the run's Slurm jobs are cancelled", "re-run the same command to resume (finished units are kept)");
+      while (current_ < int(jobs_.size()) && Missing(current_).empty()) ++current_;
+      if (current_ == int(jobs_.size())) return;
+      ChainJob& cj = jobs_[current_];
+      if (cj.job != 0 && InQueue(cj.job)) {
+        const std::string status = Status(current_);
         // Progress on a terminal or with -v, one line per change (units done, running).
         if (status != last_status && Progress::Enabled()) std::fprintf(stderr, "%s\n", status.c_str());
         last_status = status;
         std::this_thread::sleep_for(std::chrono::duration<double>(opt_.poll_seconds));
         continue;
       }
-      // The phase's job has left the queue with units not done: failed, cancelled or pre-empted.
-      const std::vector<int> missing = Missing(k);
+      // The job has left the queue with units not done: failed, cancelled or pre-empted (and
+      // every job after it, which waited for it, was killed by Slurm or is cancelled here).
+      const std::vector<int> missing = Missing(current_);
+      const std::string& stage = chain_[cj.stage].stage;
       for (int i : missing) {
-        const UnitId u{ph.name, i};
-        if (++ph.failures[i] >= opt_.max_attempts) {
-          CancelFrom(k + 1);
-          Fail(stage_.Name() + " unit " + u.Name(), "failed " + std::to_string(ph.failures[i]) + " times on Slurm; its log: " + UnitLogPath(plan_.work_dir, u),
+        const UnitId u{cj.phase, i};
+        if (++cj.failures[i] >= opt_.max_attempts)
+          Fail(stage + " unit " + u.Name(), "failed " + std::to_string(cj.failures[i]) + " times on Slurm; its log: " + UnitLogPath(workspace_, stage, u),
                "read the log, fix the cause and re-run the same command (finished units are kept)");
-        }
-        spdlog::warn("slurm: {} unit {} did not finish (attempt {} of {}); resubmitting", stage_.Name(), u.Name(), ph.failures[i], opt_.max_attempts);
+        spdlog::warn("slurm: {} unit {} did not finish (attempt {} of {}); resubmitting", stage, u.Name(), cj.failures[i], opt_.max_attempts);
       }
-      CancelFrom(k + 1);
-      SubmitFrom(k);
+      CancelFrom(current_ + 1);
+      SubmitFrom(current_);
+    }
+  }
+
+  std::vector<StageOutcome> Outcomes() {
+    std::vector<StageOutcome> out;
+    const nlohmann::json manifest = ReadJsonFile(workspace_ + "/manifest.json");
+    for (int c = 0; c < int(chain_.size()); ++c) {
+      const UnitPlan* p = Plan(c);
+      const std::string& name = chain_[c].stage;
+      if (p && p->up_to_date) out.push_back({name, "up-to-date", 0});
+      else out.push_back({name, "ran", manifest["stages"][name].value("seconds", 0.0)});
+    }
+    return out;
+  }
+
+  // Cancels every job of the chain and waits (a minute at most) until they have left the
+  // queue, so that no unit writes into the workspace after the driver gives up.
+  void CancelAll() {
+    std::vector<long> ids;
+    for (const auto& cj : jobs_)
+      if (cj.job) ids.push_back(cj.job);
+    CancelFrom(0);
+    for (int tries = 0; tries < 60; ++tries) {
+      bool any = false;
+      for (long id : ids) any |= InQueue(id);
+      if (!any) return;
+      std::this_thread::sleep_for(std::chrono::seconds(1));
     }
   }
 
  private:
-  std::vector<int> Missing(int k) const {
+  // The stage's plan once its planning unit has written it for this run; nullptr before.
+  const UnitPlan* Plan(int c) {
+    if (plans_[c]) return &*plans_[c];
+    if (!fs::exists(UnitPlanPath(workspace_, chain_[c].stage))) return nullptr;
+    try {
+      UnitPlan p = ReadUnitPlan(workspace_, chain_[c].stage);
+      if (!p.planned || p.token != token_) return nullptr;
+      plans_[c] = p;
+    } catch (const Error&) {
+      return nullptr;
+    }
+    return &*plans_[c];
+  }
+
+  std::vector<int> Missing(int k) {
+    const ChainJob& cj = jobs_[k];
+    std::vector<int> all(cj.units);
+    for (int i = 0; i < cj.units; ++i) all[i] = i;
+    const UnitPlan* p = Plan(cj.stage);
+    if (cj.phase == "plan") return p ? std::vector<int>{} : all;
+    if (!p) return all;
+    if (p->up_to_date) return {};
+    if (cj.phase == "finish") return PlannedStageCommitted(*p) ? std::vector<int>{} : all;
     std::vector<int> m;
-    for (int i = 0; i < phases_[k].units; ++i)
-      if (!UnitDone(plan_.work_dir, {phases_[k].name, i})) m.push_back(i);
+    for (int i : all)
+      if (!UnitDone(p->work_dir, {cj.phase, i})) m.push_back(i);
     return m;
   }
 
-  // Submits the missing units of phase k and every later phase, each after the one before.
+  // Submits the missing units of job k and of every later job, each after the one before.
   void SubmitFrom(int k) {
     long dependency = 0;
-    for (int j = k; j < int(phases_.size()); ++j) {
+    for (int j = k; j < int(jobs_.size()); ++j) {
       const std::vector<int> m = Missing(j);
-      phases_[j].job = 0;
+      jobs_[j].job = 0;
       if (m.empty()) continue;
-      phases_[j].job = Submit(phases_[j], m, dependency);
-      dependency = phases_[j].job;
+      jobs_[j].job = Submit(jobs_[j], m, dependency);
+      dependency = jobs_[j].job;
     }
   }
 
-  long Submit(const PhaseJobs& ph, const std::vector<int>& units, long dependency) {
+  long Submit(const ChainJob& cj, const std::vector<int>& units, long dependency) {
+    const std::string& stage = chain_[cj.stage].stage;
     const std::string self = SelfExecutable();
-    std::string cmd = "sbatch --parsable --job-name=" + Quote("dage-" + stage_.Name() + "-" + ph.name) + CommonArgs(opt_);
-    const std::string logs = plan_.work_dir + "/logs/";
-    std::string run = "exec " + Quote(self) + " -v run-unit " + Quote(plan_.workspace) + " " + Quote(stage_.Name()) + " ";
-    if (ph.name == "finish") {
+    std::string cmd = "sbatch --parsable --job-name=" + Quote("dage-" + stage + "-" + cj.phase) + CommonArgs(opt_);
+    const std::string logs = StageWorkRoot(workspace_, stage) + "/logs/";
+    std::string run = "exec " + Quote(self) + " -v run-unit " + Quote(workspace_) + " " + Quote(stage) + " ";
+    if (cj.phase == "finish") {
       // The stage's Run on a whole node, with all its cores, as a local run has them.
       cmd += " --exclusive --output=" + Quote(logs + "finish.log");
       run += "finish";
+    } else if (cj.phase == "plan") {
+      cmd += " --cpus-per-task=1 --output=" + Quote(logs + "plan.log");
+      run += "plan";
     } else {
       std::string array = ArraySpec(units);
       if (opt_.max_parallel > 0) array += "%" + std::to_string(opt_.max_parallel);
-      cmd += " --array=" + array + " --cpus-per-task=1 --output=" + Quote(logs + ph.name + "-%a.log");
-      run += Quote(ph.name) + ":\"$SLURM_ARRAY_TASK_ID\"";
+      cmd += " --array=" + array + " --cpus-per-task=1 --output=" + Quote(logs + cj.phase + "-%a.log");
+      run += Quote(cj.phase) + ":\"$SLURM_ARRAY_TASK_ID\"";
     }
     if (dependency) cmd += " --dependency=afterok:" + std::to_string(dependency) + " --kill-on-invalid-dep=yes";
     cmd += " --wrap " + Quote(run);
@@ -166,11 +230,10 @@ class SlurmStageRun {
     const int rc = Shell(cmd, &out);
     long id = 0;
     if (rc == 0) id = std::atol(out.c_str());
-    if (rc != 0 || id <= 0) {
-      CancelFrom(0);
-      Fail("sbatch", "refused the " + stage_.Name() + " " + ph.name + " jobs: " + out.substr(0, out.find('\n')), "check --partition and --slurm-args");
-    }
-    spdlog::info("slurm: {} {}: job {} ({} units)", stage_.Name(), ph.name, id, units.size());
+    if (rc != 0 || id <= 0)
+      Fail("sbatch", "refused the " + stage + " " + cj.phase + " jobs: " + out.substr(0, out.find('\n')), "check --partition and --slurm-args");
+    if (dependency) spdlog::info("slurm: {} {}: job {} ({} units), after job {}", stage, cj.phase, id, units.size(), dependency);
+    else spdlog::info("slurm: {} {}: job {} ({} units)", stage, cj.phase, id, units.size());
     return id;
   }
 
@@ -181,21 +244,23 @@ class SlurmStageRun {
   }
 
   void CancelFrom(int k) {
-    for (int j = k; j < int(phases_.size()); ++j)
-      if (phases_[j].job) {
-        Shell("scancel " + std::to_string(phases_[j].job));
-        phases_[j].job = 0;
+    for (int j = k; j < int(jobs_.size()); ++j)
+      if (jobs_[j].job) {
+        Shell("scancel " + std::to_string(jobs_[j].job));
+        jobs_[j].job = 0;
       }
   }
 
-  // "core photometric: 5 of 12 done, 2 running, 1 resubmitted, ETA 40 s"
-  std::string Status(int k) const {
-    const PhaseJobs& ph = phases_[k];
+  // "slurm: core photometric: 5 of 12 done, 2 running, 1 resubmitted, ETA 40 s"
+  std::string Status(int k) {
+    const ChainJob& cj = jobs_[k];
+    const UnitPlan* p = Plan(cj.stage);
     int done = 0, resubmitted = 0;
     double seconds = 0;
-    for (int i = 0; i < ph.units; ++i) {
-      resubmitted += ph.failures[i] > 0;
-      const std::string rec = UnitRecordPath(plan_.work_dir, {ph.name, i});
+    for (int i = 0; i < cj.units; ++i) {
+      resubmitted += cj.failures[i] > 0;
+      if (!p || cj.phase == "plan" || cj.phase == "finish") continue;
+      const std::string rec = UnitRecordPath(p->work_dir, {cj.phase, i});
       if (!fs::exists(rec)) continue;
       ++done;
       try {
@@ -204,19 +269,21 @@ class SlurmStageRun {
       }
     }
     std::string out;
-    Shell("squeue -h -r -t RUNNING -j " + std::to_string(ph.job) + " -o %i", &out);
+    Shell("squeue -h -r -t RUNNING -j " + std::to_string(cj.job) + " -o %i", &out);
     const int running = int(std::count(out.begin(), out.end(), '\n'));
     std::ostringstream s;
-    s << "slurm: " << stage_.Name() << " " << ph.name << ": " << done << " of " << ph.units << " done, " << running << " running";
+    s << "slurm: " << chain_[cj.stage].stage << " " << cj.phase << ": " << done << " of " << cj.units << " done, " << running << " running";
     if (resubmitted) s << ", " << resubmitted << " resubmitted";
-    if (done > 0 && running > 0) s << ", ETA " << int(seconds / done * (ph.units - done) / running + 0.5) << " s";
+    if (done > 0 && running > 0) s << ", ETA " << int(seconds / done * (cj.units - done) / running + 0.5) << " s";
     return s.str();
   }
 
-  Stage& stage_;
-  const UnitPlan& plan_;
+  const std::vector<ChainStage>& chain_;
+  const std::string workspace_, token_;
   const SlurmOptions& opt_;
-  std::vector<PhaseJobs> phases_;
+  std::vector<std::optional<UnitPlan>> plans_;
+  std::vector<ChainJob> jobs_;
+  int current_ = 0;
 };
 
 }  // namespace
@@ -239,9 +306,22 @@ void ProbeSlurmWorkspace(const std::string& workspace, const SlurmOptions& opt) 
   spdlog::info("slurm: the compute nodes see {}", workspace);
 }
 
-void RunStageOnSlurm(Stage& stage, const UnitPlan& plan, const SlurmOptions& opt) {
-  WriteUnitPlan(plan);
-  SlurmStageRun(stage, plan, opt).Run();
+std::vector<StageOutcome> RunChainOnSlurm(const std::vector<ChainStage>& chain, const std::string& workspace, const std::string& token,
+                                          const SlurmOptions& opt) {
+  RequireSlurm();
+  SlurmChainRun run(chain, workspace, token, opt);
+  try {
+    run.Run();
+  } catch (const Error& e) {
+    run.CancelAll();
+    Workspace(workspace).MarkFailed(run.CurrentStage(), e.what());
+    throw;
+  }
+  std::vector<StageOutcome> out = run.Outcomes();
+  // Done: the plans and logs go; after a failure they stay for the next run and the reader.
+  std::error_code ec;
+  for (const auto& c : chain) fs::remove_all(StageWorkRoot(workspace, c.stage), ec);
+  return out;
 }
 
 }  // namespace dage

@@ -1,11 +1,14 @@
-// Runs a stage's units as Slurm jobs: each phase of Stage::Phases as one job array (one task
-// per unit, one CPU each), then the stage's Run as one job on a whole node, chained with
-// --dependency=afterok and --kill-on-invalid-dep=yes. Every task runs `dage run-unit WS STAGE
-// UNIT`. The driver polls squeue, reads the units' own records for what is done, resubmits the
-// units whose task failed or was cancelled (and the phases after them) up to max_attempts, and
-// stops naming the unit and its log when one keeps failing.
+// Runs a chain of stages' units as Slurm jobs, all submitted at once: per stage its planning
+// unit (one task: the key, now that the stages before it are done), each phase of
+// Stage::Phases as one job array (one task per unit, one CPU each), then its Run and commit as
+// one job on a whole node; every job after the one before it, with --dependency=afterok and
+// --kill-on-invalid-dep=yes. Every task runs `dage run-unit WS STAGE UNIT`. The driver polls
+// squeue, reads the units' own records (and the manifest, for committed stages) for what is
+// done, resubmits the units whose task failed or was cancelled (and every job after them) up to
+// max_attempts, and stops naming the unit and its log when one keeps failing.
 #pragma once
 #include <string>
+#include <vector>
 
 #include "base/stage.h"
 #include "pipeline/units.h"
@@ -24,8 +27,20 @@ struct SlurmOptions {
 // probe job. Fails naming the workspace when it is not.
 void ProbeSlurmWorkspace(const std::string& workspace, const SlurmOptions& opt);
 
-// Runs every unit of the planned stage (the plan is written first) and returns when its Run is
-// done, its outputs in plan.out_dir.
-void RunStageOnSlurm(Stage& stage, const UnitPlan& plan, const SlurmOptions& opt);
+struct StageOutcome;
+
+// A stage of the chain: its plan is written (pending, or planned for the first), its phases
+// counted from the earlier stages' outputs.
+struct ChainStage {
+  std::string stage;
+  std::vector<WorkPhase> phases;
+};
+
+// Runs the chain's stages in order on the cluster and returns when the last is committed to
+// the manifest: per stage "ran" (with the seconds recorded) or "up-to-date". On failure the
+// jobs are cancelled, the stage is recorded as failed, and the error is thrown. token: the
+// plans' (a plan of another run is never taken for done).
+std::vector<StageOutcome> RunChainOnSlurm(const std::vector<ChainStage>& chain, const std::string& workspace, const std::string& token,
+                                          const SlurmOptions& opt);
 
 }  // namespace dage

@@ -12,7 +12,9 @@
 #include "base/json_file.h"
 #include "base/path_exists.h"
 #include "pipeline/pipeline_options.h"
+#include "pipeline/stage_plan.h"
 #include "pipeline/stage_registry.h"
+#include "pipeline/workspace.h"
 #include "scene/json_utils.h"
 
 namespace dage {
@@ -30,10 +32,10 @@ std::string HostName() {
 }  // namespace
 
 UnitId ParseUnitId(const std::string& name) {
-  if (name == "finish") return {"finish", 0};
+  if (name == "finish" || name == "plan") return {name, 0};
   const size_t colon = name.rfind(':');
   if (colon == std::string::npos || colon == 0 || colon + 1 == name.size())
-    Fail(name, "is not a unit name", "give PHASE:INDEX (e.g. photometric:3) or finish");
+    Fail(name, "is not a unit name", "give PHASE:INDEX (e.g. photometric:3), finish or plan");
   UnitId u{name.substr(0, colon), 0};
   try {
     size_t used = 0;
@@ -45,17 +47,25 @@ UnitId ParseUnitId(const std::string& name) {
   return u;
 }
 
-std::string UnitPlanPath(const std::string& workspace, const std::string& stage) { return workspace + "/" + stage + ".work/plan.json"; }
+std::string UnitPlanPath(const std::string& workspace, const std::string& stage) { return StageWorkRoot(workspace, stage) + "/plan.json"; }
 
 void WriteUnitPlan(const UnitPlan& p) {
   fs::create_directories(fs::path(UnitPlanPath(p.workspace, p.stage)).parent_path());
   WriteJsonFile(UnitPlanPath(p.workspace, p.stage), {{"stage", p.stage},
-                                                     {"key", p.key},
                                                      {"workspace", p.workspace},
+                                                     {"options", p.options},
+                                                     {"token", p.token},
+                                                     {"forced", p.forced},
+                                                     {"reuse_earlier", p.reuse_earlier},
+                                                     {"planned", p.planned},
+                                                     {"up_to_date", p.up_to_date},
+                                                     {"key", p.key},
+                                                     {"params", p.params},
+                                                     {"inputs", p.inputs},
                                                      {"out_dir", p.out_dir},
                                                      {"prediction_dir", p.prediction_dir},
                                                      {"work_dir", p.work_dir},
-                                                     {"options", p.options}});
+                                                     {"planned_at", p.planned_at}});
 }
 
 UnitPlan ReadUnitPlan(const std::string& workspace, const std::string& stage) {
@@ -66,12 +76,20 @@ UnitPlan ReadUnitPlan(const std::string& workspace, const std::string& stage) {
   UnitPlan p;
   try {
     p.stage = j.at("stage");
-    p.key = j.at("key");
     p.workspace = j.at("workspace");
+    p.options = j.at("options");
+    p.token = j.at("token");
+    p.forced = j.at("forced");
+    p.reuse_earlier = j.at("reuse_earlier");
+    p.planned = j.at("planned");
+    p.up_to_date = j.at("up_to_date");
+    p.key = j.at("key");
+    p.params = j.at("params");
+    p.inputs = j.at("inputs");
     p.out_dir = j.at("out_dir");
     p.prediction_dir = j.at("prediction_dir");
     p.work_dir = j.at("work_dir");
-    p.options = j.at("options");
+    p.planned_at = j.at("planned_at");
   } catch (const nlohmann::json::exception& e) {
     Fail(path, std::string("malformed unit plan (") + e.what() + ")", "re-run the driver command");
   }
@@ -79,7 +97,9 @@ UnitPlan ReadUnitPlan(const std::string& workspace, const std::string& stage) {
 }
 
 std::string UnitRecordPath(const std::string& work_dir, const UnitId& u) { return work_dir + "/units/" + u.FileStem() + ".json"; }
-std::string UnitLogPath(const std::string& work_dir, const UnitId& u) { return work_dir + "/logs/" + u.FileStem() + ".log"; }
+std::string UnitLogPath(const std::string& workspace, const std::string& stage, const UnitId& u) {
+  return StageWorkRoot(workspace, stage) + "/logs/" + u.FileStem() + ".log";
+}
 bool UnitDone(const std::string& work_dir, const UnitId& u) { return PathExists(UnitRecordPath(work_dir, u)); }
 
 void RecordUnitDone(const std::string& work_dir, const UnitId& u, double start, double end) {
@@ -117,21 +137,42 @@ nlohmann::json CollectUnitRecords(const std::string& work_dir) {
 
 int RunUnitCommand(const std::string& workspace, const std::string& stage_name, const std::string& unit_name) {
   const UnitId unit = ParseUnitId(unit_name);
-  const UnitPlan plan = ReadUnitPlan(workspace, stage_name);
+  UnitPlan plan = ReadUnitPlan(workspace, stage_name);
   PipelineOptions opt;
   for (const auto& sec : AllOptionSections(opt))
     if (plan.options.contains(sec.name)) sec.FromJson(plan.options[sec.name], UnitPlanPath(workspace, stage_name));
   StageList stages = MakeStages(opt);
-  Stage* stage = nullptr;
-  for (auto& s : stages)
-    if (s->Name() == stage_name) stage = s.get();
-  if (!stage) Fail(stage_name, "is not a stage", "name one of the pipeline's stages");
-  StageContext ctx{plan.workspace, plan.out_dir, plan.prediction_dir, plan.work_dir};
-  if (UnitDone(ctx.work_dir, unit)) {
-    spdlog::info("unit {} of stage {} is already done", unit.Name(), stage_name);
+  int si = -1;
+  for (size_t i = 0; i < stages.size(); ++i)
+    if (stages[i]->Name() == stage_name) si = int(i);
+  if (si < 0) Fail(stage_name, "is not a stage", "name one of the pipeline's stages");
+  Stage* stage = stages[si].get();
+  SetFaultStage(stage_name);
+  if (unit.phase == "plan") {
+    // The stages before it are done (the job waited for them): its key can be computed now.
+    FaultPoint("plan");
+    Workspace ws(plan.workspace);
+    CompleteUnitPlan(plan, stages, si, ws);
+    spdlog::info("stage {}: {}", stage_name, plan.up_to_date ? "up to date" : "planned, key " + plan.key.substr(0, 16));
     return 0;
   }
-  SetFaultStage(stage_name);
+  if (!plan.planned)
+    Fail(UnitPlanPath(workspace, stage_name), "is not planned yet, so unit " + unit.Name() + " cannot run", "run the unit plan of this stage first");
+  if (plan.up_to_date) {
+    spdlog::info("stage {} is up to date: unit {} has nothing to do", stage_name, unit.Name());
+    return 0;
+  }
+  StageContext ctx{plan.workspace, plan.out_dir, plan.prediction_dir, plan.work_dir};
+  if (unit.phase == "finish" && PlannedStageCommitted(plan)) {
+    spdlog::info("stage {} is already committed", stage_name);
+    return 0;
+  }
+  if (UnitDone(ctx.work_dir, unit)) {
+    spdlog::info("unit {} of stage {} is already done", unit.Name(), stage_name);
+    // A finish killed after its Run: the commit is what is left.
+    if (unit.phase == "finish") CommitPlannedStage(plan);
+    return 0;
+  }
   FaultPoint(unit.phase, unit.index);
   const double start = WallNow();
   spdlog::info("unit {} of stage {}: running", unit.Name(), stage_name);
@@ -154,6 +195,7 @@ int RunUnitCommand(const std::string& workspace, const std::string& stage_name, 
   }
   RecordUnitDone(ctx.work_dir, unit, start, WallNow());
   spdlog::info("unit {} of stage {}: done in {:.1f} s", unit.Name(), stage_name, WallNow() - start);
+  if (unit.phase == "finish") CommitPlannedStage(plan);
   return 0;
 }
 

@@ -60,6 +60,7 @@ if(DAGE_WITH_TORCH)
 endif()
 dage_test(reliability_test TIER integration)
 dage_test(slurm_test TIER slurm)
+dage_test(units_test TIER integration LIBS dage_pipeline)
 dage_test(makespan_test TIER unit LIBS dage_pipeline)
 dage_test(base_test TIER unit LIBS dage_base OpenMP::OpenMP_CXX)
 # The ground-truth test core (a test double) for the chunked reconstruction, shared with bench/.

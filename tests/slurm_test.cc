@@ -69,6 +69,18 @@ void ExpectSameOutputs(const std::map<std::string, std::string>& a, const std::m
   std::printf("%d of %zu outputs identical to the local run\n", same, a.size());
 }
 
+// A command's output, without its last newline.
+std::string Shell(const std::string& cmd) {
+  std::string text;
+  FILE* p = popen(cmd.c_str(), "r");
+  char buf[4096];
+  size_t n;
+  while (p && (n = fread(buf, 1, sizeof buf, p)) > 0) text.append(buf, n);
+  if (p) pclose(p);
+  while (!text.empty() && text.back() == '\n') text.pop_back();
+  return text;
+}
+
 // The most units of one phase that ran at the same time, from their records' start and end.
 int MostAtOnce(const nlohmann::json& units) {
   std::vector<std::pair<double, int>> events;
@@ -103,7 +115,9 @@ TEST(Slurm, ARunThroughJobArraysMatchesTheLocalRunChecksumForChecksum) {
   const int cpus = int(std::thread::hardware_concurrency());
   const int at_once = MostAtOnce(units["photometric"]);
   std::printf("photometric units at once: %d (CPUs %d)\n", at_once, cpus);
-  if (cpus >= 2) EXPECT_GE(at_once, 2);
+  if (cpus >= 2) {
+    EXPECT_GE(at_once, 2);
+  }
 }
 
 // A workspace the compute nodes do not see: an sbatch in front of the real one gives the probe
@@ -165,29 +179,31 @@ TEST(Slurm, AWorkspaceTheNodesDoNotSeeStopsTheRunNamingIt) {
   EXPECT_TRUE(stages["ingest"]["outputs"].empty()) << stages.dump();
 }
 
-TEST(Slurm, ACancelledTaskIsResubmittedAndTheResultStaysTheSame) {
+TEST(Slurm, ACancelledTaskIsResubmittedWhileTheLaterStagesWaitInTheQueueAndTheResultStaysTheSame) {
   DAGE_REQUIRE_SLURM();
   const auto& local = LocalChecksums();
   test::TempDir t("slurm-cancel");
   std::string out;
   int rc = -1;
   std::thread driver([&] { rc = test::RunDage(Args(t / "ws") + " --executor slurm -v", &out); });
-  // Cancel the first photometric task seen running.
+  // Cancel the first photometric task seen running; the queue then also holds every later
+  // stage's jobs (eval has no ground truth here, so it is skipped), waiting on the ones before
+  // them.
   bool cancelled = false;
+  std::string queue;
   for (int i = 0; i < 600 && !cancelled; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
-    FILE* p = popen("squeue -h -t RUNNING -n dage-core-photometric -o %i 2>/dev/null | head -1", "r");
-    char buf[64] = {0};
-    const bool got = p && fgets(buf, sizeof buf, p);
-    if (p) pclose(p);
-    std::string task = got ? std::string(buf) : "";
-    task.erase(std::remove(task.begin(), task.end(), '\n'), task.end());
+    const std::string task = Shell("squeue -h -t RUNNING -n dage-core-photometric -o %i 2>/dev/null | head -1");
     if (task.empty()) continue;
+    queue = Shell("squeue -h -o '%j %T %r' 2>/dev/null");
     cancelled = std::system(("scancel " + task).c_str()) == 0;
-    std::printf("cancelled task %s\n", task.c_str());
+    std::printf("cancelled task %s; the queue then:\n%s\n", task.c_str(), queue.c_str());
   }
   driver.join();
   ASSERT_TRUE(cancelled) << "no photometric task was seen running\n" << out;
+  for (const char* job : {"dage-core-geometric", "dage-core-finish", "dage-fuse-plan", "dage-fuse-frames", "dage-fuse-finish", "dage-mesh-plan",
+                          "dage-mesh-finish", "dage-export-plan", "dage-export-finish"})
+    EXPECT_NE(queue.find(std::string(job) + " PENDING Dependency"), std::string::npos) << job << " not waiting in the queue:\n" << queue;
   ASSERT_EQ(rc, 0) << out;
   EXPECT_NE(out.find("resubmitting"), std::string::npos) << out;
   ExpectSameOutputs(local, Checksums(t / "ws"));

@@ -15,6 +15,8 @@ class IngestStage : public Stage {
   std::string Name() const override { return "ingest"; }
   int AlgorithmVersion() const override { return 1; }
   std::vector<OptionSection> Options() override { return {MakeSection("Ingest", "ingest", o_)}; }
+  // The frames it writes are what later stages split their units by.
+  bool ShapesLaterUnits() const override { return true; }
   void Run(const StageContext& ctx) override {
     if (o_.input.empty()) Fail(ctx.workspace, "has no ingested frames", "run dage reconstruct INPUT -o WS first");
     const IngestReport rep = RunIngest(o_.input, ctx.out_dir, o_);
