@@ -54,6 +54,9 @@ void AddPipelineFlags(CLI::App* c, PipelineFlags& f, RunOptions& run, const std:
   c->add_option("--max-parallel", run.slurm.max_parallel, "Slurm: at most this many tasks of one array at once (0: no limit)");
   c->add_option("--slurm-args", run.slurm.extra_args, "More sbatch arguments for every job, e.g. \"--time=2:00:00 --mem=8G\"");
   c->add_option("--slurm-max-attempts", run.slurm.max_attempts, "Slurm: runs of one unit before the run stops")->check(CLI::PositiveNumber);
+  c->add_option("--slurm-units-per-task", run.slurm.units_per_task,
+                "Slurm: each array task runs this many consecutive units of its phase (fewer tasks when units are short next to the cluster's start latency)")
+      ->check(CLI::PositiveNumber);
   f.values.Register(c, sections);
 }
 
@@ -178,6 +181,9 @@ int main(int argc, char** argv) {
   makespan_cmd->add_option("--nodes", makespan_nodes, "Comma-separated node counts");
   makespan_cmd->add_option("--cores-per-node", makespan.cores_per_node, "Cores of each node (0: as the measuring machine)");
   makespan_cmd->add_option("--serial-exponent", makespan.serial_exponent, "One-unit phases grow as (images ratio)^this");
+  makespan_cmd->add_option("--units-per-task", makespan.units_per_task, "Units of a many-unit phase run by one task, as --slurm-units-per-task")
+      ->check(CLI::PositiveNumber);
+  makespan_cmd->add_option("--job-latency", makespan.job_latency, "Seconds from a job becoming runnable to its unit starting, added to every unit (negative: measured from the run)");
 
   DageNetFlags net_flags;
   auto* net = app.add_subcommand("net", "Run the DAGE network on images and dump its named intermediates");

@@ -3,7 +3,8 @@
 // measured time). Each phase is a barrier: it starts when the one before has finished (as the
 // Slurm executor chains them). Units of a phase with many units take one core each and are
 // placed longest first on the least loaded core; a one-unit phase (mapping, a stage's Run)
-// takes a node and runs as long as it did when measured.
+// takes a node and runs as long as it did when measured. Every unit also waits the cluster's
+// start latency (scheduling, process start) once, measured from the run's records.
 #pragma once
 #include <string>
 #include <vector>
@@ -18,6 +19,13 @@ struct MakespanOptions {
   // optimistic case (retrieval-limited matching, local bundle adjustment), mapping with global
   // bundle adjustments grows faster.
   double serial_exponent = 1.0;
+  // Added to every unit: the time from a job becoming runnable to its unit starting [s].
+  // Negative: measured, as the median gap between the last unit of a phase and the first of the
+  // next one in the run's records (0 for a run without them).
+  double job_latency = -1;
+  // Units of a many-unit phase run one after another by one task, which waits the start
+  // latency once (--slurm-units-per-task) [count].
+  int units_per_task = 1;
 };
 
 // A Markdown report: the phases as measured and as projected, the critical path, and the

@@ -127,7 +127,7 @@ class SlurmChainRun {
       for (int i : missing) {
         const UnitId u{cj.phase, i};
         if (++cj.failures[i] >= opt_.max_attempts)
-          Fail(stage + " unit " + u.Name(), "failed " + std::to_string(cj.failures[i]) + " times on Slurm; its log: " + UnitLogPath(workspace_, stage, u),
+          Fail(stage + " unit " + u.Name(), "failed " + std::to_string(cj.failures[i]) + " times on Slurm; its log: " + LogOf(stage, u),
                "read the log, fix the cause and re-run the same command (finished units are kept)");
         spdlog::warn("slurm: {} unit {} did not finish (attempt {} of {}); resubmitting", stage, u.Name(), cj.failures[i], opt_.max_attempts);
       }
@@ -178,6 +178,14 @@ class SlurmChainRun {
     return &*plans_[c];
   }
 
+  int PerTask() const { return std::max(1, opt_.units_per_task); }
+
+  // The log of the task that ran unit u.
+  std::string LogOf(const std::string& stage, const UnitId& u) const {
+    if (u.Single() || PerTask() == 1) return UnitLogPath(workspace_, stage, u);
+    return StageWorkRoot(workspace_, stage) + "/logs/" + u.phase + "-task" + std::to_string(u.index / PerTask()) + ".log";
+  }
+
   std::vector<int> Missing(int k) {
     const ChainJob& cj = jobs_[k];
     std::vector<int> all(cj.units);
@@ -190,6 +198,9 @@ class SlurmChainRun {
     std::vector<int> m;
     for (int i : all)
       if (!UnitDone(p->work_dir, {cj.phase, i})) m.push_back(i);
+    // The stage's finish may have run and committed it (removing its scratch, records included)
+    // between two polls: then every unit of it is done.
+    if (!m.empty() && PlannedStageCommitted(*p)) return {};
     return m;
   }
 
@@ -218,11 +229,21 @@ class SlurmChainRun {
     } else if (cj.phase == "plan") {
       cmd += " --cpus-per-task=1 --output=" + Quote(logs + "plan.log");
       run += "plan";
-    } else {
+    } else if (PerTask() == 1) {
       std::string array = ArraySpec(units);
       if (opt_.max_parallel > 0) array += "%" + std::to_string(opt_.max_parallel);
       cmd += " --array=" + array + " --cpus-per-task=1 --output=" + Quote(logs + cj.phase + "-%a.log");
       run += Quote(cj.phase) + ":\"$SLURM_ARRAY_TASK_ID\"";
+    } else {
+      // Task g runs units g*K .. g*K+K-1 (run-unit skips those done and stops at the last).
+      std::vector<int> tasks;
+      for (int u : units)
+        if (tasks.empty() || tasks.back() != u / PerTask()) tasks.push_back(u / PerTask());
+      std::string array = ArraySpec(tasks);
+      if (opt_.max_parallel > 0) array += "%" + std::to_string(opt_.max_parallel);
+      const std::string k = std::to_string(PerTask());
+      cmd += " --array=" + array + " --cpus-per-task=1 --output=" + Quote(logs + cj.phase + "-task%a.log");
+      run += Quote(cj.phase) + ":\"$((SLURM_ARRAY_TASK_ID*" + k + "))-$((SLURM_ARRAY_TASK_ID*" + k + "+" + k + "-1))\"";
     }
     if (dependency) cmd += " --dependency=afterok:" + std::to_string(dependency) + " --kill-on-invalid-dep=yes";
     cmd += " --wrap " + Quote(run);

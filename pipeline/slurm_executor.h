@@ -21,6 +21,10 @@ struct SlurmOptions {
   std::string extra_args;   // more sbatch arguments, split at spaces (--slurm-args)
   int max_attempts = 3;     // runs of one unit before the run stops [count]
   double poll_seconds = 2;  // squeue interval [s]
+  // Consecutive units of a phase run by one array task, one after another [count]: task g runs
+  // units g*K .. g*K+K-1 (those not done). More than 1 when units are short next to the
+  // cluster's time to start a task.
+  int units_per_task = 1;
 };
 
 // Checks that the compute nodes see the workspace: a marker written here must be read by a

@@ -31,18 +31,30 @@ std::string HostName() {
 
 }  // namespace
 
-UnitId ParseUnitId(const std::string& name) {
+UnitId ParseUnitId(const std::string& name, int* last) {
+  if (last) *last = -1;
   if (name == "finish" || name == "plan") return {name, 0};
   const size_t colon = name.rfind(':');
   if (colon == std::string::npos || colon == 0 || colon + 1 == name.size())
-    Fail(name, "is not a unit name", "give PHASE:INDEX (e.g. photometric:3), finish or plan");
+    Fail(name, "is not a unit name", "give PHASE:INDEX (e.g. photometric:3), PHASE:FIRST-LAST, finish or plan");
   UnitId u{name.substr(0, colon), 0};
-  try {
+  const std::string idx = name.substr(colon + 1);
+  const size_t dash = idx.find('-');
+  const auto number = [&](const std::string& text) {
     size_t used = 0;
-    u.index = std::stoi(name.substr(colon + 1), &used);
-    if (used != name.size() - colon - 1 || u.index < 0) throw std::invalid_argument(name);
+    const int v = std::stoi(text, &used);
+    if (used != text.size() || v < 0 || text[0] == '+') throw std::invalid_argument(text);
+    return v;
+  };
+  try {
+    u.index = number(idx.substr(0, dash));
+    if (dash != std::string::npos) {
+      if (!last) throw std::invalid_argument(idx);
+      *last = number(idx.substr(dash + 1));
+      if (*last < u.index) throw std::invalid_argument(idx);
+    }
   } catch (const std::exception&) {
-    Fail(name, "has no unit index after ':'", "give PHASE:INDEX with INDEX >= 0");
+    Fail(name, "has no unit index (or range FIRST-LAST, FIRST <= LAST) after ':'", "give PHASE:INDEX or PHASE:FIRST-LAST with indices >= 0");
   }
   return u;
 }
@@ -102,10 +114,11 @@ std::string UnitLogPath(const std::string& workspace, const std::string& stage, 
 }
 bool UnitDone(const std::string& work_dir, const UnitId& u) { return PathExists(UnitRecordPath(work_dir, u)); }
 
-void RecordUnitDone(const std::string& work_dir, const UnitId& u, double start, double end) {
+void RecordUnitDone(const std::string& work_dir, const UnitId& u, double start, double end, int task_first) {
   fs::create_directories(work_dir + "/units");
-  WriteJsonFile(UnitRecordPath(work_dir, u),
-                {{"phase", u.phase}, {"unit", u.index}, {"host", HostName()}, {"start", start}, {"end", end}, {"seconds", end - start}});
+  nlohmann::json r = {{"phase", u.phase}, {"unit", u.index}, {"host", HostName()}, {"start", start}, {"end", end}, {"seconds", end - start}};
+  if (task_first >= 0) r["task_first"] = task_first;
+  WriteJsonFile(UnitRecordPath(work_dir, u), r);
 }
 
 nlohmann::json CollectUnitRecords(const std::string& work_dir) {
@@ -136,7 +149,8 @@ nlohmann::json CollectUnitRecords(const std::string& work_dir) {
 }
 
 int RunUnitCommand(const std::string& workspace, const std::string& stage_name, const std::string& unit_name) {
-  const UnitId unit = ParseUnitId(unit_name);
+  int unit_last = -1;
+  const UnitId unit = ParseUnitId(unit_name, &unit_last);
   UnitPlan plan = ReadUnitPlan(workspace, stage_name);
   PipelineOptions opt;
   for (const auto& sec : AllOptionSections(opt))
@@ -163,39 +177,52 @@ int RunUnitCommand(const std::string& workspace, const std::string& stage_name, 
     return 0;
   }
   StageContext ctx{plan.workspace, plan.out_dir, plan.prediction_dir, plan.work_dir};
-  if (unit.phase == "finish" && PlannedStageCommitted(plan)) {
-    spdlog::info("stage {} is already committed", stage_name);
-    return 0;
-  }
-  if (UnitDone(ctx.work_dir, unit)) {
-    spdlog::info("unit {} of stage {} is already done", unit.Name(), stage_name);
-    // A finish killed after its Run: the commit is what is left.
-    if (unit.phase == "finish") CommitPlannedStage(plan);
-    return 0;
-  }
-  FaultPoint(unit.phase, unit.index);
-  const double start = WallNow();
-  spdlog::info("unit {} of stage {}: running", unit.Name(), stage_name);
   if (unit.phase == "finish") {
+    if (PlannedStageCommitted(plan)) {
+      spdlog::info("stage {} is already committed", stage_name);
+      return 0;
+    }
+    if (UnitDone(ctx.work_dir, unit)) {
+      // A finish killed after its Run: the commit is what is left.
+      spdlog::info("unit finish of stage {} is already done", stage_name);
+      CommitPlannedStage(plan);
+      return 0;
+    }
+    FaultPoint(unit.phase, unit.index);
+    const double start = WallNow();
+    spdlog::info("unit finish of stage {}: running", stage_name);
     // A finish that was killed may have left part of its outputs: start from an empty folder.
     std::error_code ec;
     fs::remove_all(ctx.out_dir, ec);
     fs::create_directories(ctx.out_dir);
     stage->Run(ctx);
-  } else {
-    bool known = false;
-    for (const auto& ph : stage->Phases(ctx))
-      if (ph.name == unit.phase) {
-        known = true;
-        if (unit.index >= ph.units)
-          Fail(unit.Name(), "is past the last unit of phase " + ph.name + " (" + std::to_string(ph.units) + " units)", "give an index below that");
-      }
-    if (!known) Fail(unit.Name(), "names no phase of stage " + stage_name, "see the phases in " + UnitPlanPath(workspace, stage_name));
-    stage->RunUnit(ctx, unit.phase, unit.index);
+    RecordUnitDone(ctx.work_dir, unit, start, WallNow());
+    spdlog::info("unit finish of stage {}: done in {:.1f} s", stage_name, WallNow() - start);
+    CommitPlannedStage(plan);
+    return 0;
   }
-  RecordUnitDone(ctx.work_dir, unit, start, WallNow());
-  spdlog::info("unit {} of stage {}: done in {:.1f} s", unit.Name(), stage_name, WallNow() - start);
-  if (unit.phase == "finish") CommitPlannedStage(plan);
+  int phase_units = -1;
+  for (const auto& ph : stage->Phases(ctx))
+    if (ph.name == unit.phase) phase_units = ph.units;
+  if (phase_units < 0) Fail(unit.Name(), "names no phase of stage " + stage_name, "see the phases in " + UnitPlanPath(workspace, stage_name));
+  if (unit.index >= phase_units)
+    Fail(unit.Name(), "is past the last unit of phase " + unit.phase + " (" + std::to_string(phase_units) + " units)", "give an index below that");
+  // A range runs its units one after another (one cluster task for several short units); each
+  // is recorded on its own, so a killed task redoes only the units it had not finished.
+  const int last = std::min(unit_last < 0 ? unit.index : unit_last, phase_units - 1);
+  for (int i = unit.index; i <= last; ++i) {
+    const UnitId u{unit.phase, i};
+    if (UnitDone(ctx.work_dir, u)) {
+      spdlog::info("unit {} of stage {} is already done", u.Name(), stage_name);
+      continue;
+    }
+    FaultPoint(u.phase, u.index);
+    const double start = WallNow();
+    spdlog::info("unit {} of stage {}: running", u.Name(), stage_name);
+    stage->RunUnit(ctx, u.phase, u.index);
+    RecordUnitDone(ctx.work_dir, u, start, WallNow(), unit_last < 0 ? -1 : unit.index);
+    spdlog::info("unit {} of stage {}: done in {:.1f} s", u.Name(), stage_name, WallNow() - start);
+  }
   return 0;
 }
 

@@ -5,7 +5,7 @@
 //   <ws>/<stage>.work/logs/<unit>.log        the unit's log (kept when the stage fails)
 //   <work_dir>/units/<phase>-<i>.json        unit i of phase done (host, start, end, seconds)
 //   <work_dir>/units/finish.json             the stage's Run done (its outputs in out_dir)
-// A unit is named "PHASE:I" (a phase of Stage::Phases), "finish" (Stage::Run, then the commit
+// A unit is named "PHASE:I" (a phase of Stage::Phases; "PHASE:A-B" runs units A..B in turn), "finish" (Stage::Run, then the commit
 // of the stage into the workspace) or "plan". A plan is written pending (options only) when
 // the stages before it have not finished yet; the unit "plan", run after them, completes it
 // (key, up to date or not, folders), so whole chains of stages can wait in a cluster's queue.
@@ -38,8 +38,9 @@ struct UnitId {
   std::string Name() const { return Single() ? phase : phase + ":" + std::to_string(index); }
   std::string FileStem() const { return Single() ? phase : phase + "-" + std::to_string(index); }
 };
-// Parses "PHASE:I", "finish" or "plan"; fails naming the argument.
-UnitId ParseUnitId(const std::string& name);
+// Parses "PHASE:I", "finish" or "plan", and with `last` also "PHASE:FIRST-LAST" (*last: LAST,
+// or -1 for a single unit); fails naming the argument.
+UnitId ParseUnitId(const std::string& name, int* last = nullptr);
 
 std::string UnitPlanPath(const std::string& workspace, const std::string& stage);
 void WriteUnitPlan(const UnitPlan& plan);
@@ -48,13 +49,15 @@ UnitPlan ReadUnitPlan(const std::string& workspace, const std::string& stage);
 std::string UnitRecordPath(const std::string& work_dir, const UnitId& u);
 std::string UnitLogPath(const std::string& workspace, const std::string& stage, const UnitId& u);
 bool UnitDone(const std::string& work_dir, const UnitId& u);
-// start, end: seconds since the epoch (wall clock, comparable across the nodes).
-void RecordUnitDone(const std::string& work_dir, const UnitId& u, double start, double end);
+// start, end: seconds since the epoch (wall clock, comparable across the nodes); task_first:
+// the first unit of the range one task ran it in (-1: run alone).
+void RecordUnitDone(const std::string& work_dir, const UnitId& u, double start, double end, int task_first = -1);
 // Every record under work_dir: {"PHASE": [{"unit", "host", "start", "end", "seconds"}, ...]}
 // ordered by unit; null when there is none.
 nlohmann::json CollectUnitRecords(const std::string& work_dir);
 
-// dage run-unit: runs one unit of the stage planned in the workspace. Returns the exit code.
+// dage run-unit: runs one unit (or a range of units of one phase, in turn) of the stage planned
+// in the workspace. Returns the exit code.
 int RunUnitCommand(const std::string& workspace, const std::string& stage, const std::string& unit);
 
 }  // namespace dage

@@ -50,5 +50,43 @@ TEST(Makespan, PhasesAreBarriersAndOneUnitPhasesScaleWithTheImages) {
   r = ProjectMakespan(t / "ws", o);
   EXPECT_NE(r.find("| 1 | 34.0 |"), std::string::npos) << r;
   EXPECT_NE(r.find("| 2 | 30.0 |"), std::string::npos) << r;
-  EXPECT_NE(r.find("Critical path (every unit of a phase at once, phases one after another): 27.0 s"), std::string::npos) << r;
+  EXPECT_NE(r.find("Critical path (every task of a phase at once, phases one after another): 27.0 s"), std::string::npos) << r;
+}
+
+// A run with start and end times: the gap between phases is the cluster's start latency, added
+// once per task; several units to a task wait it once.
+TEST(Makespan, TheMeasuredStartLatencyIsPaidOncePerTask) {
+  test::TempDir t("makespan-latency");
+  fs::create_directories(t / "ws/ingest");
+  nlohmann::json frames = {{"frames", nlohmann::json::array()}};
+  for (int i = 0; i < 4; ++i) frames["frames"].push_back({{"name", std::to_string(i)}});
+  WriteJsonFile(t / "ws/ingest/frames.json", frames);
+  const auto rec = [](int unit, double start, double end) { return nlohmann::json{{"unit", unit}, {"start", start}, {"end", end}, {"seconds", end - start}}; };
+  // One core: ingest 0-2, mapping 3-13, four 1 s photometric units each 1 s after the one
+  // before, the finish 22-23: every gap is 1 s.
+  nlohmann::json per_frame = nlohmann::json::array();
+  for (int i = 0; i < 4; ++i) per_frame.push_back(rec(i, 14.0 + 2 * i, 15.0 + 2 * i));
+  const nlohmann::json m = {{"stages",
+                             {{"ingest", {{"status", "done"}, {"units", {{"finish", {rec(0, 0, 2)}}}}}},
+                              {"core",
+                               {{"status", "done"},
+                                {"units", {{"mapping", {rec(0, 3, 13)}}, {"photometric", per_frame}, {"finish", {rec(0, 22, 23)}}}}}}}}};
+  WriteJsonFile(t / "ws/manifest.json", m);
+  MakespanOptions o;
+  o.nodes = {1};
+  o.cores_per_node = 1;
+  std::string r = ProjectMakespan(t / "ws", o);
+  EXPECT_NE(r.find("Start latency added to every task: 1.00 s (the median of 3 gaps"), std::string::npos) << r;
+  // (2+1) + (10+1) + 4 x (1+1) + (1+1)
+  EXPECT_NE(r.find("| 1 | 24.0 |"), std::string::npos) << r;
+  EXPECT_NE(r.find("its units took 23.0 s from the first start to the last end; the model gives 24.0 s"), std::string::npos) << r;
+  // Two units to a task: 2 x (2+1) for the photometric phase.
+  o.units_per_task = 2;
+  r = ProjectMakespan(t / "ws", o);
+  EXPECT_NE(r.find("| 1 | 22.0 |"), std::string::npos) << r;
+  // A latency given, none measured.
+  o.units_per_task = 1;
+  o.job_latency = 0;
+  r = ProjectMakespan(t / "ws", o);
+  EXPECT_NE(r.find("| 1 | 17.0 |"), std::string::npos) << r;
 }

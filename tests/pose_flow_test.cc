@@ -91,7 +91,9 @@ Errors RunWithIcp(bool icp) {
   // The fuse stage says what it moved.
   const auto rep = ReadJsonFile(ws + "/fuse/report.json");
   EXPECT_EQ(fs::exists(ws + "/fuse/prediction.json"), icp);
-  if (icp) EXPECT_FALSE(rep["icp_moved"].empty());
+  if (icp) {
+    EXPECT_FALSE(rep["icp_moved"].empty());
+  }
   return e;
 }
 

@@ -99,8 +99,11 @@ TEST(Slurm, ARunThroughJobArraysMatchesTheLocalRunChecksumForChecksum) {
   test::TempDir t("slurm-run");
   std::string out;
   // Matching in three blocks of pairs and fusion in three groups of frames here (one of each for
-  // the local run): the outputs must not depend on how the work was dealt out.
-  ASSERT_EQ(test::RunDage(Args(t / "ws") + " --executor slurm --Core.images_per_matching_unit 2 --Fuse.frames_per_unit 2 -v", &out), 0) << out;
+  // the local run), and three units to an array task: the outputs must not depend on how the
+  // work was dealt out.
+  ASSERT_EQ(test::RunDage(Args(t / "ws") + " --executor slurm --Core.images_per_matching_unit 2 --Fuse.frames_per_unit 2 --slurm-units-per-task 3 -v", &out),
+            0)
+      << out;
   ExpectSameOutputs(local, Checksums(t / "ws"));
   // The core's units: features per frame, three matching blocks, one mapping, a photometric and
   // a geometric map per frame, and on a node with several CPUs, per-frame units side by side.
@@ -112,6 +115,8 @@ TEST(Slurm, ARunThroughJobArraysMatchesTheLocalRunChecksumForChecksum) {
   EXPECT_EQ(units["photometric"].size(), 6u);
   EXPECT_EQ(units["geometric"].size(), 6u);
   EXPECT_EQ(ReadJsonFile(t / "ws/manifest.json")["stages"]["fuse"]["units"]["frames"].size(), 3u);
+  // Two tasks of three photometric units each: units 0-2, then 3-5.
+  for (int i = 0; i < int(units["photometric"].size()); ++i) EXPECT_EQ(units["photometric"][i]["task_first"], i / 3 * 3) << i;
   const int cpus = int(std::thread::hardware_concurrency());
   const int at_once = MostAtOnce(units["photometric"]);
   std::printf("photometric units at once: %d (CPUs %d)\n", at_once, cpus);

@@ -76,7 +76,13 @@ TEST(Units, APlanMadeAfterTheEarlierStagesDecidesAsTheDriverAndItsUnitsCommitThe
   // Units of a stage not planned for them are refused by name.
   EXPECT_NE(RunUnit(ws, "fuse", "frames:3", &out), 0);
   EXPECT_NE(out.find("past the last unit of phase frames (3 units)"), std::string::npos) << out;
-  for (int i = 0; i < 3; ++i) ASSERT_EQ(RunUnit(ws, "fuse", "frames:" + std::to_string(i), &out), 0) << out;
+  EXPECT_NE(RunUnit(ws, "fuse", "frames:2-1", &out), 0);
+  EXPECT_NE(out.find("FIRST <= LAST"), std::string::npos) << out;
+  // One unit alone, then a range as one cluster task runs it: the unit already done is skipped
+  // and the range stops at the phase's last unit.
+  ASSERT_EQ(RunUnit(ws, "fuse", "frames:1", &out), 0) << out;
+  ASSERT_EQ(RunUnit(ws, "fuse", "frames:0-3", &out), 0) << out;
+  EXPECT_NE(out.find("unit frames:1 of stage fuse is already done"), std::string::npos) << out;
   ASSERT_EQ(setenv("DAGE_FAULT", "fuse:commit", 1), 0);
   EXPECT_NE(RunUnit(ws, "fuse", "finish", &out), 0) << out;
   unsetenv("DAGE_FAULT");
@@ -86,7 +92,10 @@ TEST(Units, APlanMadeAfterTheEarlierStagesDecidesAsTheDriverAndItsUnitsCommitThe
   const nlohmann::json after = Stages(ws);
   EXPECT_EQ(after["fuse"]["status"], "done");
   EXPECT_EQ(after["fuse"]["key"], plan.key);
-  EXPECT_EQ(after["fuse"]["units"]["frames"].size(), 3u);
+  ASSERT_EQ(after["fuse"]["units"]["frames"].size(), 3u);
+  EXPECT_EQ(after["fuse"]["units"]["frames"][0]["task_first"], 0);
+  EXPECT_FALSE(after["fuse"]["units"]["frames"][1].contains("task_first"));
+  EXPECT_EQ(after["fuse"]["units"]["frames"][2]["task_first"], 0);
   EXPECT_FALSE(fs::exists(plan.work_dir)) << "the committed stage's scratch is removed";
   EXPECT_FALSE(fs::exists(ws + "/fuse.partial"));
 

@@ -9,6 +9,9 @@
 # logs, so nothing in /etc is touched and a second cluster elsewhere is not disturbed.
 # Completed jobs are written by jobcomp/filetxt to $DAGE_SLURM_DIR/jobcomp.txt (there is no
 # slurmdbd, so no sacct): a job's start and end times are read from there.
+# Batch jobs are scheduled as soon as one ends or is submitted (batch_sched_delay=0,
+# sched_min_interval=0): the tests' units take a second or two, and Slurm's default deferral
+# of up to 3 s would otherwise be most of their time.
 set -uo pipefail
 D=${DAGE_SLURM_DIR:-/tmp/dage-slurm}
 HOST=$(hostname -s)
@@ -72,6 +75,7 @@ TaskPlugin=task/none
 SelectType=select/cons_tres
 SelectTypeParameters=CR_Core
 SchedulerType=sched/backfill
+SchedulerParameters=batch_sched_delay=0,sched_min_interval=0
 MpiDefault=none
 ReturnToService=2
 StateSaveLocation=$D/state
