@@ -103,6 +103,8 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
   const int from = run.from_stage.empty() ? int(stages.size()) : StageIndex(stages, run.from_stage);
   const int until = StageIndex(stages, run.until_stage);
   if (run.executor != "local" && run.executor != "slurm") Fail("--executor", "unknown executor '" + run.executor + "'", "use local or slurm");
+  // Before the workspace is read: a killed driver's jobs may still be changing it.
+  if (run.executor == "slurm" && !run.dry_run) CancelSlurmJobsOfAnEarlierRun(run.workspace);
   Workspace ws(run.workspace);
   bool slurm_probed = false;  // the nodes were shown to see the workspace
   std::vector<StageOutcome> outcomes;

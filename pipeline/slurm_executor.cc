@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -13,6 +14,7 @@
 #include <vector>
 
 #include "base/atomic_file.h"
+#include "base/json_file.h"
 #include "base/error.h"
 #include "base/progress.h"
 #include "pipeline/pipeline.h"
@@ -86,6 +88,51 @@ struct ChainJob {
   std::vector<int> failures;  // per unit: tasks that ended without its result
 };
 
+// "<ws>/.slurm-jobs.json": the jobs a driver submitted for the workspace, {"<id>": "<name>"}.
+// A driver that was killed leaves them queued or running; the next run cancels them before it
+// submits its own, so no two runs' units write the same files.
+std::string JobsRecordPath(const std::string& workspace) { return workspace + "/" + kSlurmJobsRecord; }
+
+}  // namespace
+
+void CancelSlurmJobsOfAnEarlierRun(const std::string& workspace) {
+  const std::string path = JobsRecordPath(workspace);
+  if (!fs::exists(path)) return;
+  nlohmann::json jobs;
+  try {
+    jobs = ReadJsonFile(path);
+  } catch (const std::exception&) {
+    jobs = nlohmann::json::object();
+  }
+  std::vector<std::string> live;
+  for (const auto& [id, name] : jobs.items()) {
+    if (!name.is_string()) continue;
+    // Only a job that still has the recorded name: job ids start again on a cluster whose
+    // state was reset, and another user's job of that id is not ours to cancel.
+    std::string out;
+    if (Shell("squeue -h -j " + id + " -o %j", &out) != 0) continue;
+    out.erase(std::remove(out.begin(), out.end(), '\n'), out.end());
+    if (out != name.get<std::string>()) continue;
+    Shell("scancel " + id);
+    live.push_back(id);
+  }
+  const size_t cancelled = live.size();
+  for (int tries = 0; tries < 60 && !live.empty(); ++tries) {
+    std::vector<std::string> still;
+    for (const auto& id : live) {
+      std::string out;
+      if (Shell("squeue -h -j " + id + " -o %i", &out) == 0 && out.find_first_not_of(" \n") != std::string::npos) still.push_back(id);
+    }
+    live.swap(still);
+    if (!live.empty()) std::this_thread::sleep_for(std::chrono::seconds(1));
+  }
+  if (cancelled) spdlog::warn("slurm: cancelled {} job(s) that an earlier run of {} left in the queue (its finished units are kept)", cancelled, workspace);
+  std::error_code ec;
+  fs::remove(path, ec);
+}
+
+namespace {
+
 class SlurmChainRun {
  public:
   SlurmChainRun(const std::vector<ChainStage>& chain, const std::string& workspace, const std::string& token, const SlurmOptions& opt)
@@ -104,8 +151,9 @@ class SlurmChainRun {
   void Run() {
     SubmitFrom(0);
     std::string last_status;
-    // The first job with units not done. Results are never removed while the chain runs, so it
-    // only moves forward: the jobs before it are not checked again on every poll.
+    // The first job with units not done. What is done stays done while the chain runs (a
+    // committed stage's scratch goes, but then the manifest says so), so it only moves forward:
+    // the jobs before it are not checked again on every poll.
     while (true) {
       if (Progress::InterruptRequested())
         Fail(workspace_, "interrupted; the run's Slurm jobs are cancelled", "re-run the same command to resume (finished units are kept)");
@@ -253,6 +301,8 @@ class SlurmChainRun {
     if (rc == 0) id = std::atol(out.c_str());
     if (rc != 0 || id <= 0)
       Fail("sbatch", "refused the " + stage + " " + cj.phase + " jobs: " + out.substr(0, out.find('\n')), "check --partition and --slurm-args");
+    submitted_[std::to_string(id)] = "dage-" + stage + "-" + cj.phase;
+    WriteJsonFile(JobsRecordPath(workspace_), submitted_);
     if (dependency) spdlog::info("slurm: {} {}: job {} ({} units), after job {}", stage, cj.phase, id, units.size(), dependency);
     else spdlog::info("slurm: {} {}: job {} ({} units)", stage, cj.phase, id, units.size());
     return id;
@@ -305,6 +355,7 @@ class SlurmChainRun {
   std::vector<std::optional<UnitPlan>> plans_;
   std::vector<ChainJob> jobs_;
   int current_ = 0;
+  nlohmann::json submitted_ = nlohmann::json::object();  // every job of this run, JobsRecordPath
 };
 
 }  // namespace
@@ -331,16 +382,18 @@ std::vector<StageOutcome> RunChainOnSlurm(const std::vector<ChainStage>& chain, 
                                           const SlurmOptions& opt) {
   RequireSlurm();
   SlurmChainRun run(chain, workspace, token, opt);
+  std::error_code ec;
   try {
     run.Run();
   } catch (const Error& e) {
     run.CancelAll();
+    fs::remove(JobsRecordPath(workspace), ec);
     Workspace(workspace).MarkFailed(run.CurrentStage(), e.what());
     throw;
   }
+  fs::remove(JobsRecordPath(workspace), ec);
   std::vector<StageOutcome> out = run.Outcomes();
   // Done: the plans and logs go; after a failure they stay for the next run and the reader.
-  std::error_code ec;
   for (const auto& c : chain) fs::remove_all(StageWorkRoot(workspace, c.stage), ec);
   return out;
 }

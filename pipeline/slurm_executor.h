@@ -27,6 +27,15 @@ struct SlurmOptions {
   int units_per_task = 1;
 };
 
+// The jobs a driver submitted for a workspace ({"<id>": "<job name>"}), removed when its run
+// ends; a driver that was killed leaves it behind with its jobs in the queue.
+inline constexpr const char* kSlurmJobsRecord = ".slurm-jobs.json";
+
+// Cancels the jobs an earlier driver of this workspace left queued or running (those that
+// still carry their recorded names) and waits until they are gone, so that no two runs' units
+// write the same files. Their finished units are kept.
+void CancelSlurmJobsOfAnEarlierRun(const std::string& workspace);
+
 // Checks that the compute nodes see the workspace: a marker written here must be read by a
 // probe job. Fails naming the workspace when it is not.
 void ProbeSlurmWorkspace(const std::string& workspace, const SlurmOptions& opt);

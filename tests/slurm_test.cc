@@ -10,7 +10,10 @@
 #include <fstream>
 #include <thread>
 
+#include <fcntl.h>
+#include <signal.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include "scene/json_utils.h"
 #include "tests/test_util.h"
@@ -242,4 +245,41 @@ TEST(Slurm, AChunkedCoreRunsOneUnitPerChunkAndMatchesTheLocalRun) {
   const auto units = ReadJsonFile(t / "ws/manifest.json")["stages"]["core"]["units"];
   EXPECT_EQ(units["chunks"].size(), 2u);
   EXPECT_EQ(ReadJsonFile(t / "ws/core/report.json")["chunk_graph"]["chunks"].size(), 2u);
+}
+
+// A driver killed outright leaves its jobs in the queue, where they go on writing into the
+// workspace. The next run of the same command cancels them before it reads the workspace,
+// keeps what they finished, and ends with the local run's outputs and an empty queue.
+TEST(Slurm, ARunAfterAKilledDriverCancelsItsJobsAndFinishesWithTheSameResult) {
+  DAGE_REQUIRE_SLURM();
+  const auto& local = LocalChecksums();
+  test::TempDir t("slurm-killed-driver");
+  const std::string ws = t / "ws", images = Images();
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int null = open("/dev/null", O_WRONLY);
+    dup2(null, 1);
+    dup2(null, 2);
+    execl(test::DageBinary().c_str(), "dage", "reconstruct", images.c_str(), "-o", ws.c_str(), "--executor", "slurm", (char*)nullptr);
+    _exit(127);
+  }
+  bool running = false;
+  for (int i = 0; i < 600 && !running; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    running = !Shell("squeue -h -t RUNNING -n dage-core-photometric -o %i 2>/dev/null").empty();
+  }
+  kill(pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(running) << "no photometric task was seen running";
+  const std::string left = Shell("squeue -h -o %j 2>/dev/null");
+  std::printf("left in the queue by the killed driver:\n%s\n", left.c_str());
+  EXPECT_NE(left.find("dage-export-finish"), std::string::npos) << left;
+  EXPECT_TRUE(fs::exists(ws + "/.slurm-jobs.json"));
+  std::string out;
+  ASSERT_EQ(test::RunDage(Args(ws) + " --executor slurm -v", &out), 0) << out;
+  EXPECT_NE(out.find("that an earlier run of " + ws + " left in the queue"), std::string::npos) << out;
+  ExpectSameOutputs(local, Checksums(ws));
+  EXPECT_FALSE(fs::exists(ws + "/.slurm-jobs.json"));
+  EXPECT_EQ(Shell("squeue -h -o %j 2>/dev/null"), "");
 }
