@@ -168,10 +168,10 @@ int main(int argc, char** argv) {
   options_cmd->add_flag("--json", options_json, "Print a config file of the defaults instead (for --config-file)");
 
   std::string unit_ws, unit_stage, unit_name;
-  auto* run_unit = app.add_subcommand("run-unit", "Run one unit of a stage planned in a workspace (what each Slurm task runs)");
+  auto* run_unit = app.add_subcommand("run-unit", "Run units of a stage planned in a workspace (what each Slurm task runs)");
   run_unit->add_option("WS", unit_ws, "Workspace folder")->required();
   run_unit->add_option("STAGE", unit_stage, "Stage name")->required();
-  run_unit->add_option("UNIT", unit_name, "PHASE:INDEX (e.g. photometric:3) or finish")->required();
+  run_unit->add_option("UNIT", unit_name, "PHASE:INDEX (e.g. photometric:3), PHASE:FIRST-LAST (those units in turn), plan (the stage's key, once the stages before it are done) or finish (its Run and commit)")->required();
 
   std::string makespan_ws, makespan_nodes = "1,4,16,64";
   MakespanOptions makespan;
