@@ -17,8 +17,6 @@ namespace {
 // the reader and stays in the options JSON).
 std::string PathPart(const std::string& value) { return value.substr(0, value.find('?')); }
 
-double WallNow() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
-
 }  // namespace
 
 StageKey ComputeStageKey(Stage& stage, const std::string& upstream, FileHashCache& cache) {
@@ -83,7 +81,7 @@ void CompleteUnitPlan(UnitPlan& plan, const StageList& stages, int si, Workspace
   Stage& stage = *stages[si];
   const StageKey key = ComputeStageKey(stage, UpstreamDigest(stages, si, ws), ws.HashCache());
   plan.planned = true;
-  plan.planned_at = WallNow();
+  plan.planned_at = WallClockNow();
   plan.key = key.key;
   plan.params = key.options;
   plan.inputs = key.inputs;
@@ -121,7 +119,7 @@ void CommitPlannedStage(const UnitPlan& plan) {
     SyncDirectory(ws.Root());
   }
   FaultPoint("commit");
-  const double seconds = WallNow() - plan.planned_at;
+  const double seconds = WallClockNow() - plan.planned_at;
   ws.MarkDone(plan.stage, plan.key, plan.params, plan.inputs, ListStageFiles(ws.Root(), plan.stage), seconds, CollectUnitRecords(plan.work_dir));
   fs::remove_all(plan.work_dir, ec);
 }

@@ -21,8 +21,6 @@ namespace dage {
 namespace fs = std::filesystem;
 namespace {
 
-double WallNow() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
-
 std::string HostName() {
   char buf[256] = {0};
   if (gethostname(buf, sizeof buf - 1) != 0) return "unknown";
@@ -108,6 +106,8 @@ UnitPlan ReadUnitPlan(const std::string& workspace, const std::string& stage) {
   return p;
 }
 
+double WallClockNow() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
+
 std::string UnitRecordPath(const std::string& work_dir, const UnitId& u) { return work_dir + "/units/" + u.FileStem() + ".json"; }
 std::string UnitLogPath(const std::string& workspace, const std::string& stage, const UnitId& u) {
   return StageWorkRoot(workspace, stage) + "/logs/" + u.FileStem() + ".log";
@@ -189,15 +189,15 @@ int RunUnitCommand(const std::string& workspace, const std::string& stage_name, 
       return 0;
     }
     FaultPoint(unit.phase, unit.index);
-    const double start = WallNow();
+    const double start = WallClockNow();
     spdlog::info("unit finish of stage {}: running", stage_name);
     // A finish that was killed may have left part of its outputs: start from an empty folder.
     std::error_code ec;
     fs::remove_all(ctx.out_dir, ec);
     fs::create_directories(ctx.out_dir);
     stage->Run(ctx);
-    RecordUnitDone(ctx.work_dir, unit, start, WallNow());
-    spdlog::info("unit finish of stage {}: done in {:.1f} s", stage_name, WallNow() - start);
+    RecordUnitDone(ctx.work_dir, unit, start, WallClockNow());
+    spdlog::info("unit finish of stage {}: done in {:.1f} s", stage_name, WallClockNow() - start);
     CommitPlannedStage(plan);
     return 0;
   }
@@ -217,11 +217,11 @@ int RunUnitCommand(const std::string& workspace, const std::string& stage_name, 
       continue;
     }
     FaultPoint(u.phase, u.index);
-    const double start = WallNow();
+    const double start = WallClockNow();
     spdlog::info("unit {} of stage {}: running", u.Name(), stage_name);
     stage->RunUnit(ctx, u.phase, u.index);
-    RecordUnitDone(ctx.work_dir, u, start, WallNow(), unit_last < 0 ? -1 : unit.index);
-    spdlog::info("unit {} of stage {}: done in {:.1f} s", u.Name(), stage_name, WallNow() - start);
+    RecordUnitDone(ctx.work_dir, u, start, WallClockNow(), unit_last < 0 ? -1 : unit.index);
+    spdlog::info("unit {} of stage {}: done in {:.1f} s", u.Name(), stage_name, WallClockNow() - start);
   }
   return 0;
 }

@@ -46,6 +46,9 @@ std::string UnitPlanPath(const std::string& workspace, const std::string& stage)
 void WriteUnitPlan(const UnitPlan& plan);
 UnitPlan ReadUnitPlan(const std::string& workspace, const std::string& stage);
 
+// Wall-clock seconds since the epoch: unit records' start and end, comparable across nodes.
+double WallClockNow();
+
 std::string UnitRecordPath(const std::string& work_dir, const UnitId& u);
 std::string UnitLogPath(const std::string& workspace, const std::string& stage, const UnitId& u);
 bool UnitDone(const std::string& work_dir, const UnitId& u);
