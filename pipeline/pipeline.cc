@@ -5,7 +5,6 @@
 #include <chrono>
 #include <filesystem>
 #include <functional>
-#include <random>
 
 #include "base/atomic_file.h"
 #include "base/content_hash.h"
@@ -85,9 +84,12 @@ int ChainEnd(const StageList& stages, int first, int until) {
   return last;
 }
 
-std::string RunToken() {
-  std::random_device rd;
-  return std::to_string(rd()) + std::to_string(rd());
+// A disabled stage leaves nothing behind, so no later stage reads a stale output of it.
+void ForgetDisabledStage(Workspace& ws, const std::string& name) {
+  if (ws.Status(name) == "skipped") return;
+  std::error_code ec;
+  fs::remove_all(ws.Dir(name), ec);
+  ws.MarkSkipped(name, "not requested");
 }
 
 }  // namespace
@@ -115,12 +117,7 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
     if (InterruptRequested()) Fail(run.workspace, "interrupted before stage " + name, "re-run the same command to resume");
     StageOutcome out{name, "", 0};
     if (!stage.Enabled()) {
-      // A skipped stage leaves nothing behind, so no later stage reads a stale output of it.
-      if (!run.dry_run && ws.Status(name) != "skipped") {
-        std::error_code ec;
-        fs::remove_all(ws.Dir(name), ec);
-        ws.MarkSkipped(name, "not requested");
-      }
+      if (!run.dry_run) ForgetDisabledStage(ws, name);
       out.status = "skipped";
       outcomes.push_back(out);
       continue;
@@ -146,16 +143,12 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
       slurm_probed = true;
       nlohmann::json options = nlohmann::json::object();
       for (const auto& sec : AllOptionSections(opt)) options[sec.name] = sec.ToJson();
-      const std::string token = RunToken();
+      const std::string token = NewRunToken();
       std::vector<ChainStage> chain;
       for (int j = si; j <= last; ++j) {
         Stage& st = *stages[j];
         if (!st.Enabled()) {
-          if (ws.Status(st.Name()) != "skipped") {
-            std::error_code ec;
-            fs::remove_all(ws.Dir(st.Name()), ec);
-            ws.MarkSkipped(st.Name(), "not requested");
-          }
+          ForgetDisabledStage(ws, st.Name());
           continue;
         }
         UnitPlan plan;
@@ -167,7 +160,7 @@ std::vector<StageOutcome> RunPipeline(PipelineOptions& opt, const RunOptions& ru
         plan.reuse_earlier = run.reuse_earlier_stages;
         // The first stage's inputs are all there: the driver plans it, and submits only the
         // units an earlier run did not finish. The others are planned on the cluster.
-        if (j == si) CompleteUnitPlan(plan, stages, j, ws);
+        if (j == si) CompleteUnitPlan(plan, stages, j, ws, &key);
         else WriteUnitPlan(plan);
         StageContext ctx{ws.Root(), "", "", ""};
         chain.push_back({st.Name(), st.Phases(ctx)});

@@ -79,6 +79,22 @@ std::string ArraySpec(const std::vector<int>& idx) {
   return s;
 }
 
+bool InQueue(const std::string& job) {
+  std::string out;
+  if (Shell("squeue -h -j " + job + " -o %i", &out) != 0) return false;
+  return out.find_first_not_of(" \n") != std::string::npos;
+}
+bool InQueue(long job) { return InQueue(std::to_string(job)); }
+
+// Waits (a minute at most) until the cancelled jobs have left the queue, so that none of their
+// units writes into the workspace afterwards.
+void WaitUntilGone(std::vector<std::string> jobs) {
+  for (int tries = 0; tries < 60 && !jobs.empty(); ++tries) {
+    jobs.erase(std::remove_if(jobs.begin(), jobs.end(), [](const std::string& j) { return !InQueue(j); }), jobs.end());
+    if (!jobs.empty()) std::this_thread::sleep_for(std::chrono::seconds(1));
+  }
+}
+
 // One job (array) of the chain: a stage's planning, one of its phases, or its finish.
 struct ChainJob {
   int stage = 0;      // index into the chain
@@ -95,6 +111,11 @@ std::string JobsRecordPath(const std::string& workspace) { return workspace + "/
 
 }  // namespace
 
+std::string NewRunToken() {
+  std::random_device rd;
+  return std::to_string(rd()) + std::to_string(rd());
+}
+
 void CancelSlurmJobsOfAnEarlierRun(const std::string& workspace) {
   const std::string path = JobsRecordPath(workspace);
   if (!fs::exists(path)) return;
@@ -104,7 +125,7 @@ void CancelSlurmJobsOfAnEarlierRun(const std::string& workspace) {
   } catch (const std::exception&) {
     jobs = nlohmann::json::object();
   }
-  std::vector<std::string> live;
+  std::vector<std::string> cancelled;
   for (const auto& [id, name] : jobs.items()) {
     if (!name.is_string()) continue;
     // Only a job that still has the recorded name: job ids start again on a cluster whose
@@ -114,19 +135,10 @@ void CancelSlurmJobsOfAnEarlierRun(const std::string& workspace) {
     out.erase(std::remove(out.begin(), out.end(), '\n'), out.end());
     if (out != name.get<std::string>()) continue;
     Shell("scancel " + id);
-    live.push_back(id);
+    cancelled.push_back(id);
   }
-  const size_t cancelled = live.size();
-  for (int tries = 0; tries < 60 && !live.empty(); ++tries) {
-    std::vector<std::string> still;
-    for (const auto& id : live) {
-      std::string out;
-      if (Shell("squeue -h -j " + id + " -o %i", &out) == 0 && out.find_first_not_of(" \n") != std::string::npos) still.push_back(id);
-    }
-    live.swap(still);
-    if (!live.empty()) std::this_thread::sleep_for(std::chrono::seconds(1));
-  }
-  if (cancelled) spdlog::warn("slurm: cancelled {} job(s) that an earlier run of {} left in the queue (its finished units are kept)", cancelled, workspace);
+  WaitUntilGone(cancelled);
+  if (!cancelled.empty()) spdlog::warn("slurm: cancelled {} job(s) that an earlier run of {} left in the queue (its finished units are kept)", cancelled.size(), workspace);
   std::error_code ec;
   fs::remove(path, ec);
 }
@@ -196,19 +208,14 @@ class SlurmChainRun {
     return out;
   }
 
-  // Cancels every job of the chain and waits (a minute at most) until they have left the
-  // queue, so that no unit writes into the workspace after the driver gives up.
+  // Cancels every job of the chain and waits until they have left the queue, so that no unit
+  // writes into the workspace after the driver gives up.
   void CancelAll() {
-    std::vector<long> ids;
+    std::vector<std::string> ids;
     for (const auto& cj : jobs_)
-      if (cj.job) ids.push_back(cj.job);
+      if (cj.job) ids.push_back(std::to_string(cj.job));
     CancelFrom(0);
-    for (int tries = 0; tries < 60; ++tries) {
-      bool any = false;
-      for (long id : ids) any |= InQueue(id);
-      if (!any) return;
-      std::this_thread::sleep_for(std::chrono::seconds(1));
-    }
+    WaitUntilGone(ids);
   }
 
  private:
@@ -247,8 +254,9 @@ class SlurmChainRun {
     for (int i : all)
       if (!UnitDone(p->work_dir, {cj.phase, i})) m.push_back(i);
     // The stage's finish may have run and committed it (removing its scratch, records included)
-    // between two polls: then every unit of it is done.
-    if (!m.empty() && PlannedStageCommitted(*p)) return {};
+    // between two polls: then every unit of it is done. Planning creates the scratch, so while
+    // it exists the manifest need not be read on every poll.
+    if (!m.empty() && !fs::exists(p->work_dir) && PlannedStageCommitted(*p)) return {};
     return m;
   }
 
@@ -266,8 +274,8 @@ class SlurmChainRun {
 
   long Submit(const ChainJob& cj, const std::vector<int>& units, long dependency) {
     const std::string& stage = chain_[cj.stage].stage;
-    const std::string self = SelfExecutable();
-    std::string cmd = "sbatch --parsable --job-name=" + Quote("dage-" + stage + "-" + cj.phase) + CommonArgs(opt_);
+    const std::string self = SelfExecutable(), name = "dage-" + stage + "-" + cj.phase;
+    std::string cmd = "sbatch --parsable --job-name=" + Quote(name) + CommonArgs(opt_);
     const std::string logs = StageWorkRoot(workspace_, stage) + "/logs/";
     std::string run = "exec " + Quote(self) + " -v run-unit " + Quote(workspace_) + " " + Quote(stage) + " ";
     if (cj.phase == "finish") {
@@ -277,21 +285,23 @@ class SlurmChainRun {
     } else if (cj.phase == "plan") {
       cmd += " --cpus-per-task=1 --output=" + Quote(logs + "plan.log");
       run += "plan";
-    } else if (PerTask() == 1) {
-      std::string array = ArraySpec(units);
-      if (opt_.max_parallel > 0) array += "%" + std::to_string(opt_.max_parallel);
-      cmd += " --array=" + array + " --cpus-per-task=1 --output=" + Quote(logs + cj.phase + "-%a.log");
-      run += Quote(cj.phase) + ":\"$SLURM_ARRAY_TASK_ID\"";
     } else {
-      // Task g runs units g*K .. g*K+K-1 (run-unit skips those done and stops at the last).
+      // Task g runs units g*K .. g*K+K-1 (run-unit skips those done and stops at the last); with
+      // K = 1 the task is the unit.
       std::vector<int> tasks;
       for (int u : units)
         if (tasks.empty() || tasks.back() != u / PerTask()) tasks.push_back(u / PerTask());
       std::string array = ArraySpec(tasks);
       if (opt_.max_parallel > 0) array += "%" + std::to_string(opt_.max_parallel);
-      const std::string k = std::to_string(PerTask());
-      cmd += " --array=" + array + " --cpus-per-task=1 --output=" + Quote(logs + cj.phase + "-task%a.log");
-      run += Quote(cj.phase) + ":\"$((SLURM_ARRAY_TASK_ID*" + k + "))-$((SLURM_ARRAY_TASK_ID*" + k + "+" + k + "-1))\"";
+      cmd += " --array=" + array + " --cpus-per-task=1";
+      if (PerTask() == 1) {
+        cmd += " --output=" + Quote(logs + cj.phase + "-%a.log");
+        run += Quote(cj.phase) + ":\"$SLURM_ARRAY_TASK_ID\"";
+      } else {
+        const std::string k = std::to_string(PerTask());
+        cmd += " --output=" + Quote(logs + cj.phase + "-task%a.log");
+        run += Quote(cj.phase) + ":\"$((SLURM_ARRAY_TASK_ID*" + k + "))-$((SLURM_ARRAY_TASK_ID*" + k + "+" + k + "-1))\"";
+      }
     }
     if (dependency) cmd += " --dependency=afterok:" + std::to_string(dependency) + " --kill-on-invalid-dep=yes";
     cmd += " --wrap " + Quote(run);
@@ -301,17 +311,11 @@ class SlurmChainRun {
     if (rc == 0) id = std::atol(out.c_str());
     if (rc != 0 || id <= 0)
       Fail("sbatch", "refused the " + stage + " " + cj.phase + " jobs: " + out.substr(0, out.find('\n')), "check --partition and --slurm-args");
-    submitted_[std::to_string(id)] = "dage-" + stage + "-" + cj.phase;
+    submitted_[std::to_string(id)] = name;
     WriteJsonFile(JobsRecordPath(workspace_), submitted_);
     if (dependency) spdlog::info("slurm: {} {}: job {} ({} units), after job {}", stage, cj.phase, id, units.size(), dependency);
     else spdlog::info("slurm: {} {}: job {} ({} units)", stage, cj.phase, id, units.size());
     return id;
-  }
-
-  bool InQueue(long job) const {
-    std::string out;
-    if (Shell("squeue -h -j " + std::to_string(job) + " -o %i", &out) != 0) return false;
-    return out.find_first_not_of(" \n") != std::string::npos;
   }
 
   void CancelFrom(int k) {
@@ -363,8 +367,7 @@ class SlurmChainRun {
 void ProbeSlurmWorkspace(const std::string& workspace, const SlurmOptions& opt) {
   RequireSlurm();
   const std::string marker = fs::absolute(workspace).string() + "/.slurm-probe";
-  std::random_device rd;
-  const std::string token = std::to_string(rd()) + std::to_string(rd());
+  const std::string token = NewRunToken();
   WriteFileAtomically(marker, token + "\n");
   std::string out;
   const int rc = Shell("sbatch --wait --parsable --job-name=dage-probe --output=/dev/null" + CommonArgs(opt) + " --wrap " +

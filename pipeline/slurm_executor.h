@@ -31,6 +31,9 @@ struct SlurmOptions {
 // ends; a driver that was killed leaves it behind with its jobs in the queue.
 inline constexpr const char* kSlurmJobsRecord = ".slurm-jobs.json";
 
+// A random token naming one run (the probe's marker, the plans of one driver's chain).
+std::string NewRunToken();
+
 // Cancels the jobs an earlier driver of this workspace left queued or running (those that
 // still carry their recorded names) and waits until they are gone, so that no two runs' units
 // write the same files. Their finished units are kept.

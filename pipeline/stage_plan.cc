@@ -77,9 +77,9 @@ std::string PrepareStageWorkDir(const std::string& workspace, const std::string&
   return dir;
 }
 
-void CompleteUnitPlan(UnitPlan& plan, const StageList& stages, int si, Workspace& ws) {
+void CompleteUnitPlan(UnitPlan& plan, const StageList& stages, int si, Workspace& ws, const StageKey* known) {
   Stage& stage = *stages[si];
-  const StageKey key = ComputeStageKey(stage, UpstreamDigest(stages, si, ws), ws.HashCache());
+  const StageKey key = known ? *known : ComputeStageKey(stage, UpstreamDigest(stages, si, ws), ws.HashCache());
   plan.planned = true;
   plan.planned_at = WallClockNow();
   plan.key = key.key;
@@ -91,6 +91,7 @@ void CompleteUnitPlan(UnitPlan& plan, const StageList& stages, int si, Workspace
   if (!plan.up_to_date) {
     plan.out_dir = ws.Dir(stage.Name()) + ".partial";
     plan.work_dir = PrepareStageWorkDir(ws.Root(), stage.Name(), key.key);
+    fs::create_directories(plan.work_dir);
   }
   WriteUnitPlan(plan);
 }

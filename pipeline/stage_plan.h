@@ -42,8 +42,9 @@ std::string StageWorkRoot(const std::string& workspace, const std::string& stage
 std::string PrepareStageWorkDir(const std::string& workspace, const std::string& stage, const std::string& key);
 
 // Completes a pending plan of stages[si] (UnitPlan::planned false) from the workspace as it is
-// now: its key, whether it is up to date, its folders. Writes it.
-void CompleteUnitPlan(UnitPlan& plan, const StageList& stages, int si, Workspace& ws);
+// now: its key (computed here unless `key` gives it), whether it is up to date, its folders
+// (the scratch is created). Writes it.
+void CompleteUnitPlan(UnitPlan& plan, const StageList& stages, int si, Workspace& ws, const StageKey* key = nullptr);
 
 // After the stage's Run wrote plan.out_dir: swaps it in for the stage's folder, records the
 // stage done in the manifest with its units' records, and removes its scratch. Safe to repeat
