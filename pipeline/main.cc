@@ -183,7 +183,7 @@ int main(int argc, char** argv) {
   makespan_cmd->add_option("--serial-exponent", makespan.serial_exponent, "One-unit phases grow as (images ratio)^this");
   makespan_cmd->add_option("--units-per-task", makespan.units_per_task, "Units of a many-unit phase run by one task, as --slurm-units-per-task")
       ->check(CLI::PositiveNumber);
-  makespan_cmd->add_option("--job-latency", makespan.job_latency, "Seconds from a job becoming runnable to its unit starting, added to every unit (negative: measured from the run)");
+  makespan_cmd->add_option("--job-latency", makespan.job_latency, "Seconds from a job becoming runnable to its unit starting, added to every task (negative: measured from the run)");
 
   DageNetFlags net_flags;
   auto* net = app.add_subcommand("net", "Run the DAGE network on images and dump its named intermediates");
